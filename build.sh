@@ -1,0 +1,49 @@
+#!/usr/bin/env bash
+# drench set-up: installs missing Debian packages, builds Release, then runs the demo or the test suite.
+#   ./build.sh demo   build, then run the default example and print its summary
+#   ./build.sh test   build, then run the whole test suite through ctest
+#   ./build.sh build  build only
+set -euo pipefail
+cd "$(dirname "$0")"
+mode=${1:-build}
+case "$mode" in demo|test|build) ;; *) echo "usage: ./build.sh demo|test|build" >&2; exit 2 ;; esac
+
+packages=(build-essential cmake ninja-build pkg-config libeigen3-dev libboost-dev cyclonedds-dev
+          cyclonedds-tools libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev
+          libomp-dev libpng-dev)
+missing=()
+for p in "${packages[@]}"; do
+  dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")
+done
+if [ ${#missing[@]} -gt 0 ]; then
+  if [ "$(id -u)" -eq 0 ]; then
+    echo "drench: installing ${missing[*]}"
+    export DEBIAN_FRONTEND=noninteractive
+    apt-get update -qq
+    apt-get install -y -qq --no-install-recommends "${missing[@]}"
+  else
+    echo "drench: missing packages; run as root:" >&2
+    echo "  apt-get update && apt-get install -y ${missing[*]}" >&2
+    exit 1
+  fi
+fi
+
+preset=release
+werror=OFF
+[ "${CI:-}" = "true" ] && werror=ON
+cmake --preset "$preset" -DDRENCH_WERROR="$werror" >/dev/null
+cmake --build --preset "$preset" -j "$(nproc)"
+
+case "$mode" in
+  demo)
+    out=out/demo
+    echo "drench demo: bench-coupling (synthetic jet-on-cloth scene, in-process) -> $out"
+    build/bin/drench bench-coupling --out "$out"
+    echo
+    echo "frames:  $out/frames/   (ParaView: open $out/frames/particles.vtk.series)"
+    echo "summary: $out/summary.json"
+    ;;
+  test)
+    ctest --test-dir build --output-on-failure -j "$(nproc)" --timeout 600
+    ;;
+esac

@@ -1,0 +1,24 @@
+#pragma once
+#include "drench/geometry/vec.hpp"
+
+namespace drench {
+
+// Which part of the triangle is closest to the query point.
+enum class Feature { face, edge01, edge12, edge20, vertex0, vertex1, vertex2 };
+
+struct ClosestPoint {
+  Vec3 point;               // closest point on the (closed) triangle
+  Vec3 barycentric;         // weights of x0, x1, x2; non-negative, sum 1
+  double distance = 0.0;    // |p - point|
+  Feature feature = Feature::face;
+};
+
+// Closest point on triangle (x0, x1, x2) to p over all seven feature regions (Ericson, Real-Time Collision
+// Detection §5.1.5). Needle and zero-area triangles fall back to the closest of the three edges, so the
+// answer is always a point of the closed triangle and its barycentric weights are valid.
+ClosestPoint closest_point_on_triangle(const Vec3& p, const Vec3& x0, const Vec3& x1, const Vec3& x2);
+
+// Closest point on segment (a, b) to p; returns the parameter s in [0, 1] (a + s (b - a)).
+double closest_parameter_on_segment(const Vec3& p, const Vec3& a, const Vec3& b);
+
+}  // namespace drench

@@ -1,7 +1,8 @@
-add_library(drench_core
-  geometry/point_triangle_distance.cpp
-  geometry/point_triangle_ccd.cpp
-  io/ccd_queries.cpp
-)
+# The coupling library: geometry kernels, coupling, io. Knows nothing of processes or transports.
+file(GLOB DRENCH_CORE_SOURCES CONFIGURE_DEPENDS
+  ${CMAKE_CURRENT_SOURCE_DIR}/geometry/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/coupling/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp)
+add_library(drench_core ${DRENCH_CORE_SOURCES})
 target_include_directories(drench_core PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(drench_core PUBLIC Eigen3::Eigen Boost::headers)
+target_link_libraries(drench_core PUBLIC Eigen3::Eigen Boost::headers nlohmann_json::nlohmann_json)

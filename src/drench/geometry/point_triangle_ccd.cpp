@@ -38,28 +38,49 @@ inline void split(const Interval& in, Interval& left, Interval& right) {
 }  // namespace
 
 double point_triangle_distance_lower_bound(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = b - a, ac = c - a, bc = c - b;
-  const double lmax2 = std::max({ab.squaredNorm(), ac.squaredNorm(), bc.squaredNorm()});
-  const double scale = std::max({(p - a).norm(), ab.norm(), ac.norm()});
-  const double area2 = ab.cross(ac).norm();  // twice the area
-  // A sliver (sine of its sharpest angle below 1e-6) is replaced by its three edges: the true distance
-  // is then at least the edge distance less the sliver's width.
-  if (!(area2 > 1e-6 * lmax2)) {
-    double d = std::numeric_limits<double>::infinity();
-    const Vec3* v[3] = {&a, &b, &c};
-    for (int i = 0; i < 3; ++i) {
-      const Vec3& e0 = *v[i];
-      const Vec3& e1 = *v[(i + 1) % 3];
-      const double s = closest_parameter_on_segment(p, e0, e1);
-      d = std::min(d, (p - (e0 + s * (e1 - e0))).norm());
-    }
-    const double width = lmax2 > 0 ? area2 / std::sqrt(lmax2) : 0.0;
-    return d - width - 64 * u * scale;
+  // Two bounds, each valid for any triangle shape; the larger is returned.
+  //  (1) The closed triangle is its face plus its edges: the distance is at least the smaller of the
+  //      plane distance and the edge distance, and the plane term drops out when the point's projection
+  //      is robustly outside one edge.
+  //  (2) The triangle lies within its width |n| / longest edge of its edges (thin and zero-area
+  //      triangles).
+  // A segment distance |p - q(s)| is at least the true one for any s in [0, 1], so only its own rounding
+  // counts, whatever the accuracy of s.
+  const Vec3 ab = b - a, ac = c - a, bc = c - b, ap = p - a;
+  const double scale = std::max({ap.lpNorm<Eigen::Infinity>(), ab.lpNorm<Eigen::Infinity>(),
+                                 ac.lpNorm<Eigen::Infinity>()});
+  const Vec3* v[3] = {&a, &b, &c};
+  double edges = std::numeric_limits<double>::infinity();
+  for (int i = 0; i < 3; ++i) {
+    const Vec3& e0 = *v[i];
+    const Vec3& e1 = *v[(i + 1) % 3];
+    const double s = closest_parameter_on_segment(p, e0, e1);
+    edges = std::min(edges, (p - (e0 + s * (e1 - e0))).norm());
   }
-  const ClosestPoint cp = closest_point_on_triangle(p, a, b, c);
-  // Barycentric solves lose accuracy in proportion to 1 / sin(angle); the margin follows.
-  const double condition = lmax2 / area2;
-  return cp.distance - 64 * u * scale * (1.0 + condition);
+  edges -= 16 * u * scale;
+
+  const Vec3 n = ab.cross(ac);
+  const double nn = n.norm();
+  const double lmax = std::sqrt(std::max({ab.squaredNorm(), ac.squaredNorm(), bc.squaredNorm()}));
+  const double thin = lmax > 0 ? edges - nn / lmax * (1 + 8 * u) - 16 * u * scale : edges;
+  if (!(nn > 0)) return edges;
+
+  // Edge functions ((e1 - e0) x (p - e0)) . n: negative beyond an edge. The bound covers the rounding
+  // of the function and that of n itself (componentwise below 2u times the absolute cross product).
+  const Vec3 aa = ab.cwiseAbs(), ca = ac.cwiseAbs();
+  const Vec3 n_err = 4 * u *
+                     Vec3(aa[1] * ca[2] + aa[2] * ca[1], aa[2] * ca[0] + aa[0] * ca[2], aa[0] * ca[1] + aa[1] * ca[0]);
+  bool outside = false;
+  for (int i = 0; i < 3 && !outside; ++i) {
+    const Vec3& e0 = *v[i];
+    const Vec3& e1 = *v[(i + 1) % 3];
+    const Vec3 e = e1 - e0, q = p - e0;
+    const Vec3 eq = e.cross(q);
+    outside = eq.dot(n) < -(32 * u * triple_abs(e, q, n) + 2 * eq.cwiseAbs().dot(n_err));
+  }
+  const double plane = (std::abs(n.dot(ap)) - 16 * u * triple_abs(ab, ac, ap)) / (nn * (1 + 8 * u));
+  const double face_or_edges = outside ? edges : std::min(edges, plane);
+  return std::max(face_or_edges, thin);
 }
 
 CcdHit point_triangle_ccd(const PointTriangleMotion& m, double eta, int max_depth) {

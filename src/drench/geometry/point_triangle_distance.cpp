@@ -45,42 +45,21 @@ ClosestPoint closest_on_edges(const Vec3& p, const Vec3& x0, const Vec3& x1, con
 }  // namespace
 
 ClosestPoint closest_point_on_triangle(const Vec3& p, const Vec3& x0, const Vec3& x1, const Vec3& x2) {
-  const Vec3 ab = x1 - x0, ac = x2 - x0, ap = p - x0;
-  const Vec3 n = ab.cross(ac);
+  // Inside test by signed areas of the sub-triangles projected along the normal: each weight is
+  // accurate to about u / sin(sharpest angle), far better than region tests built from dot products,
+  // which cancel catastrophically on thin triangles. Outside the face, the closest point lies on an
+  // edge, and the segment routine is accurate for any shape.
+  const Vec3 n = (x1 - x0).cross(x2 - x0);
   const double n2 = n.squaredNorm();
-  // A triangle whose area is tiny next to its edge lengths is treated as its edges: the face branch's
-  // division by the area would lose all accuracy there.
-  const double scale2 = std::max({ab.squaredNorm(), ac.squaredNorm(), (x2 - x1).squaredNorm()});
-  if (!(n2 > 1e-24 * scale2 * scale2)) return closest_on_edges(p, x0, x1, x2);
-
-  const double d1 = ab.dot(ap), d2 = ac.dot(ap);
-  if (d1 <= 0 && d2 <= 0) return make(p, Vec3(1, 0, 0), x0, x1, x2, Feature::vertex0);
-  const Vec3 bp = p - x1;
-  const double d3 = ab.dot(bp), d4 = ac.dot(bp);
-  if (d3 >= 0 && d4 <= d3) return make(p, Vec3(0, 1, 0), x0, x1, x2, Feature::vertex1);
-  const double vc = d1 * d4 - d3 * d2;
-  if (vc <= 0 && d1 >= 0 && d3 <= 0) {
-    const double s = d1 / (d1 - d3);
-    return make(p, Vec3(1 - s, s, 0), x0, x1, x2, Feature::edge01);
+  if (n2 > 0) {
+    const double l0 = (x1 - p).cross(x2 - p).dot(n), l1 = (x2 - p).cross(x0 - p).dot(n);
+    const double l2 = (x0 - p).cross(x1 - p).dot(n);
+    if (l0 >= 0 && l1 >= 0 && l2 >= 0) {
+      const double sum = l0 + l1 + l2;
+      if (sum > 0) return make(p, Vec3(l0, l1, l2) / sum, x0, x1, x2, Feature::face);
+    }
   }
-  const Vec3 cp = p - x2;
-  const double d5 = ab.dot(cp), d6 = ac.dot(cp);
-  if (d6 >= 0 && d5 <= d6) return make(p, Vec3(0, 0, 1), x0, x1, x2, Feature::vertex2);
-  const double vb = d5 * d2 - d1 * d6;
-  if (vb <= 0 && d2 >= 0 && d6 <= 0) {
-    const double s = d2 / (d2 - d6);
-    return make(p, Vec3(1 - s, 0, s), x0, x1, x2, Feature::edge20);
-  }
-  const double va = d3 * d6 - d5 * d4;
-  if (va <= 0 && (d4 - d3) >= 0 && (d5 - d6) >= 0) {
-    const double s = (d4 - d3) / ((d4 - d3) + (d5 - d6));
-    return make(p, Vec3(0, 1 - s, s), x0, x1, x2, Feature::edge12);
-  }
-  // Face region: project onto the plane.
-  const double denom = va + vb + vc;
-  if (!(denom > 0)) return closest_on_edges(p, x0, x1, x2);
-  const double v = vb / denom, w = vc / denom;
-  return make(p, Vec3(1 - v - w, v, w), x0, x1, x2, Feature::face);
+  return closest_on_edges(p, x0, x1, x2);
 }
 
 }  // namespace drench

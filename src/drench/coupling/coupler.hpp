@@ -1,0 +1,131 @@
+#pragma once
+// The coupler: one coupling window between particle bodies (fluid) and mesh bodies (cloth, kinematic
+// meshes), following "Boundary Handling at Cloth-Fluid Contact" (Huber et al. 2015) §3.
+#include <span>
+#include <string>
+#include <vector>
+
+#include "drench/geometry/spatial_hash.hpp"
+#include "drench/geometry/vec.hpp"
+
+namespace drench {
+
+enum class CcdMode { always, automatic, off };
+enum class Slip { free, no_slip };
+
+CcdMode parse_ccd_mode(const std::string& s);  // "always" | "auto" | "off"; throws std::invalid_argument
+Slip parse_slip(const std::string& s);         // "free" | "no-slip"; throws std::invalid_argument
+const char* to_string(CcdMode m);
+const char* to_string(Slip s);
+
+struct CouplingParams {
+  double thickness = 0.001;  // h (m): the cloth's half-thickness that particles keep from its mid-surface
+  double stiffness = 1e4;    // k of eq. 4 (N/m)
+  CcdMode ccd = CcdMode::always;
+  double friction = 0.0;     // mu of eq. 8; 0 = free slip (unless slip is no_slip)
+  Slip slip = Slip::free;    // no_slip: relative tangential velocity at contact is removed
+  int iterations = 4;        // Gauss-Seidel sweeps of the repulsion impulses
+  int ccd_passes = 8;        // CCD passes before the fail-safe takes over
+  double ccd_tolerance = 0.01;  // CCD reports a point closer than this * h to a triangle as a hit
+  double separation = 0.1;      // a CCD impulse leaves at least this * h of gap at the window's end
+  double spring_cap = 0.1;      // Bridson's cap: one window's elastic impulse opens at most this * overlap
+};
+
+// One participant's state for a window: start positions, candidate end positions (what its solver
+// would do without contact), inverse masses (0 = pinned / kinematic), and triangles for meshes.
+struct BodyView {
+  std::span<const Vec3> x0;         // #N start positions
+  std::span<const Vec3> x1;         // #N candidate end positions
+  std::span<const double> inv_mass;  // #N inverse masses (1/kg), >= 0
+  std::span<const Tri> triangles;    // #T vertex indices into this body; empty for a particle body
+};
+
+struct PhaseSeconds {
+  double broadphase = 0, repulsion = 0, ccd = 0, friction = 0, failsafe = 0;
+};
+
+struct CouplingStats {
+  PhaseSeconds seconds;
+  long candidate_pairs = 0;      // particle-triangle pairs from the broad phase
+  long proximity_pairs = 0;      // pairs within h at the window start
+  long contacts = 0;             // pairs that received a normal impulse
+  long ccd_candidate_pairs = 0;  // narrow-phase CCD tests, summed over passes
+  long impacts = 0;              // CCD hits answered with an impulse
+  int ccd_passes = 0;            // passes run
+  long failsafe_zones = 0;       // impact zones formed by the fail-safe
+  long failsafe_unresolved = 0;  // hits the fail-safe could not remove (e.g. two kinematic points)
+  double momentum_error = 0;     // |sum m dv - external impulse| / sum |m dv|, over points with mass
+  double tangential_before = 0;  // sum over contacts of |relative tangential velocity| before correction
+  double tangential_after = 0;   // ... after correction
+  double min_distance = 0;       // min distance over contacts at the window's end (inf when none)
+};
+
+// Corrected velocity of one touched point.
+struct Correction {
+  int index;  // point index within its body
+  Vec3 velocity;
+};
+
+struct CouplingResult {
+  std::vector<std::vector<Correction>> corrections;  // per body, only the points whose velocity changed
+  CouplingStats stats;
+};
+
+// Runs one coupling window (DESIGN §1 steps 1-5): broad phase, proximity and repulsion impulses
+// (eqs. 1-4), continuous collision passes (eq. 6) and the rigid impact-zone fail-safe, tangential
+// boundary condition (eq. 8), with every impulse distributed by barycentric weights so that linear
+// momentum is conserved and points of inverse mass 0 never change velocity.
+// The solver then sets x(t+dt) = x0 + dt v'. Reuses its buffers between windows.
+class Coupler {
+ public:
+  explicit Coupler(CouplingParams params = {}) : params_(params) {}
+  const CouplingParams& params() const { return params_; }
+
+  CouplingResult couple(std::span<const BodyView> bodies, double dt);
+
+ private:
+  struct Pair {
+    int particle;  // global point index
+    int tri;       // global triangle index
+  };
+  // A particle-triangle pair that is, or was made, a contact in this window.
+    struct Contact {
+    int particle, tri;
+    Vec3 b;          // barycentric weights of the triangle point in contact
+    Vec3 n;          // unit normal, pointing from the triangle towards the particle
+    double overlap;  // h - distance at the window's start (eq. 3); <= 0 when outside the band
+    bool active = false;
+    double dvn = 0;  // normal velocity change of the current sweep
+  };
+
+  void broad_phase(double dt);
+  void repulsion(double dt, CouplingStats& stats);
+  bool ccd_pass(double dt, CouplingStats& stats);
+  bool ccd_hit(const Pair& pair, double dt, double& t) const;
+  void respond_to_hit(const Pair& pair, double t, double dt);
+  double eta() const { return params_.ccd_tolerance * params_.thickness; }
+  void failsafe(double dt, CouplingStats& stats);
+  void apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse);
+  void tangential(int p, int tri, const Vec3& b, const Vec3& n, double dvn);
+  double effective_inverse_mass(int p, int tri, const Vec3& b) const;
+  Vec3 relative_velocity(int p, int tri, const Vec3& b) const;
+  bool still_in_reserved_box(int point, double dt) const;
+
+  CouplingParams params_;
+  // Global arrays over the points of all bodies, rebuilt per window.
+  std::vector<Vec3> x0_, v_, v_in_;
+  std::vector<double> w_;
+  std::vector<int> body_of_, offset_;
+  std::vector<Tri> tris_;        // global point indices
+  std::vector<int> particles_;   // global indices of particle-body points
+  std::vector<Aabb> reserved_;   // per point: the box its motion may use without a new broad phase
+  std::vector<Aabb> tri_boxes_;
+  std::vector<Pair> pairs_;
+  SpatialHash hash_;
+  bool pairs_stale_ = false;
+  Vec3 external_impulse_ = Vec3::Zero();
+  double current_dt_ = 0;
+  std::vector<Contact> contacts_;
+};
+
+}  // namespace drench

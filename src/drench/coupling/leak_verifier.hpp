@@ -1,0 +1,28 @@
+#pragma once
+// The independent leak verifier: counts particles whose final motion in a window touches a triangle's
+// final motion. It shares no code with the coupler's CCD: its own broad phase (sort and sweep), its own
+// filters, and exact integer arithmetic (Boost.Multiprecision) for every pair the filters cannot
+// clear, so a bug in the coupler cannot hide itself.
+#include <span>
+#include <vector>
+
+#include "drench/coupling/coupler.hpp"
+
+namespace drench {
+
+struct LeakReport {
+  long leaks = 0;            // particles whose segment touches some triangle (distance exactly 0)
+  long pairs_tested = 0;     // pairs whose boxes overlap
+  long exact_tests = 0;      // pairs that needed exact arithmetic
+  std::vector<std::pair<int, int>> leaking;  // (body, point) of each leaking particle
+};
+
+// bodies: as given to Coupler::couple, but with x1 = the final positions x0 + dt v' of every point.
+LeakReport verify_no_leaks(std::span<const BodyView> bodies);
+
+// Exact decision for one point-triangle motion: true when the point touches the closed triangle at
+// some t in [0, 1]. Conservative only where the subdivision depth runs out (reported as a touch).
+bool exact_point_triangle_touch(const Vec3& p0, const Vec3& a0, const Vec3& b0, const Vec3& c0,
+                                const Vec3& p1, const Vec3& a1, const Vec3& b1, const Vec3& c1);
+
+}  // namespace drench

@@ -40,7 +40,7 @@ case "$mode" in
     echo "drench demo: bench-coupling (synthetic jet-on-cloth scene, in-process) -> $out"
     build/bin/drench bench-coupling --out "$out"
     echo
-    echo "frames:  $out/frames/   (ParaView: open $out/frames/particles.vtk.series)"
+    echo "frames:  $out/frames/   (ParaView: open $out/frames/water.vtk.series and cloth.vtk.series)"
     echo "summary: $out/summary.json"
     ;;
   test)

@@ -10,11 +10,13 @@
 #include <fstream>
 #include <iostream>
 #include <nlohmann/json.hpp>
+#include <memory>
 #include <random>
 
 #include "commands.hpp"
 #include "drench/coupling/coupler.hpp"
 #include "drench/coupling/leak_verifier.hpp"
+#include "drench/io/frames.hpp"
 
 namespace drench::cli {
 namespace {
@@ -96,6 +98,19 @@ int bench_coupling(const BenchCouplingOptions& o) {
   PhaseSeconds phases;
   std::vector<Vec3> cloth_v(nodes), deviation(nodes);
 
+  std::unique_ptr<FrameSeries> water_frames, cloth_frames;
+  if (!o.out.empty()) {
+    const auto dir = std::filesystem::path(o.out) / "frames";
+    water_frames = std::make_unique<FrameSeries>(dir, "water");
+    cloth_frames = std::make_unique<FrameSeries>(dir, "cloth");
+  }
+  auto write_frame = [&](int frame, double time) {
+    if (!water_frames) return;
+    water_frames->write_particles(frame, time, px, pv);
+    cloth_frames->write_mesh(frame, time, cloth_x, sheet.triangles);
+  };
+  write_frame(0, 0.0);
+
   for (int w = 0; w < o.windows; ++w) {
     const double t = w * dt;
     for (int i = 0; i < o.particles; ++i) px1[i] = px[i] + dt * pv[i] + dt * dt * gravity;
@@ -137,10 +152,11 @@ int bench_coupling(const BenchCouplingOptions& o) {
 
     px.swap(px1);
     cloth_x.swap(cloth_x1);
+    if (o.frame_every > 0 && (w + 1) % o.frame_every == 0) write_frame((w + 1) / o.frame_every, t + dt);
 
     const CouplingStats& st = r.stats;
     if (std::getenv("DRENCH_DEBUG"))
-      std::cerr << "w " << w << " ms " << 1e3 * s << " cand " << st.candidate_pairs << " prox " << st.proximity_pairs
+      std::cerr << "w " << w << " ms " << 1e3 * s << " cand " << st.candidate_pairs << " bp " << st.broad_phases << " prox " << st.proximity_pairs
                 << " contacts " << st.contacts << " passes " << st.ccd_passes << " impacts " << st.impacts
                 << " zones " << st.failsafe_zones << " unres " << st.failsafe_unresolved << " mind/h "
                 << st.min_distance / h << "\n";

@@ -68,9 +68,47 @@ void Coupler::apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse) 
     if (w_[t[i]] > 0) free_share -= b[i] * impulse;
   }
   external_impulse_ += free_share;  // momentum that points of zero inverse mass put in
-  if (!still_in_reserved_box(p, current_dt_) || !still_in_reserved_box(t[0], current_dt_) ||
-      !still_in_reserved_box(t[1], current_dt_) || !still_in_reserved_box(t[2], current_dt_))
-    pairs_stale_ = true;
+  changed_in_pass_[p] = pass_;
+  for (int i : t) changed_in_pass_[i] = pass_;
+  // A point that left its reserved box may meet triangles the broad phase did not pair it with.
+  if (!still_in_reserved_box(p, current_dt_)) requery_.push_back(p);
+  for (int i : t)
+    if (!still_in_reserved_box(i, current_dt_)) pairs_stale_ = true;
+}
+
+bool Coupler::changed_since(const Pair& pr, int pass) const {
+  const Tri& t = tris_[pr.tri];
+  return changed_in_pass_[pr.particle] >= pass || changed_in_pass_[t[0]] >= pass ||
+         changed_in_pass_[t[1]] >= pass || changed_in_pass_[t[2]] >= pass;
+}
+
+Aabb Coupler::reserved_box(int i, double dt) const {
+  const Vec3 end = x0_[i] + dt * v_[i];
+  Aabb box = swept_box(x0_[i], end);
+  box.inflate(0.1 * params_.thickness + 0.1 * (end - x0_[i]).norm());
+  return box;
+}
+
+void Coupler::requery_particles(double dt) {
+  std::sort(requery_.begin(), requery_.end());
+  requery_.erase(std::unique(requery_.begin(), requery_.end()), requery_.end());
+  for (int p : requery_) {
+    if (still_in_reserved_box(p, dt)) continue;
+    Aabb box = reserved_box(p, dt);
+    box.add(reserved_[p].lo);
+    box.add(reserved_[p].hi);
+    reserved_[p] = box;
+    const auto [begin, end] = pair_range_[p];
+    hash_.query(box, [&](uint32_t t) {
+      for (int k = begin; k < end; ++k)
+        if (pairs_[k].tri == static_cast<int>(t)) return;
+      for (size_t k = pairs_from_broad_phase_; k < pairs_.size(); ++k)
+        if (pairs_[k].particle == p && pairs_[k].tri == static_cast<int>(t)) return;
+      pairs_.push_back({p, static_cast<int>(t)});
+      changed_in_pass_[p] = pass_;  // the new pair has not been tested yet
+    });
+  }
+  requery_.clear();
 }
 
 double Coupler::effective_inverse_mass(int p, int tri, const Vec3& b) const {
@@ -102,11 +140,7 @@ void Coupler::broad_phase(double dt) {
   const size_t n = x0_.size();
   reserved_.resize(n);
   // Each point may move a little off its candidate path (impulses) before a new broad phase is needed.
-  for (size_t i = 0; i < n; ++i) {
-    const Vec3 end = x0_[i] + dt * v_[i];
-    reserved_[i] = swept_box(x0_[i], end);
-    reserved_[i].inflate(0.5 * h + 0.25 * (end - x0_[i]).norm());
-  }
+  for (size_t i = 0; i < n; ++i) reserved_[i] = reserved_box(static_cast<int>(i), dt);
   tri_boxes_.resize(tris_.size());
   double extent = 0;
   for (size_t t = 0; t < tris_.size(); ++t) {
@@ -121,10 +155,22 @@ void Coupler::broad_phase(double dt) {
   }
   pairs_.clear();
   pairs_stale_ = false;
+  requery_.clear();
+  pair_range_.assign(n, {0, 0});
+  pairs_from_broad_phase_ = 0;
   if (tris_.empty() || particles_.empty()) return;
   hash_.build(tri_boxes_, std::max(extent / tris_.size(), 1e-12));
-  for (int p : particles_)
-    hash_.query(reserved_[p], [&](uint32_t t) { pairs_.push_back({p, static_cast<int>(t)}); });
+  Aabb all;  // particles outside every triangle's box skip the hash
+  for (const Aabb& b : tri_boxes_) all.add(b.lo), all.add(b.hi);
+  for (int p : particles_) {
+    const int begin = static_cast<int>(pairs_.size());
+    if (all.overlaps(reserved_[p]))
+      hash_.query(reserved_[p], [&](uint32_t t) { pairs_.push_back({p, static_cast<int>(t)}); });
+    pair_range_[p] = {begin, static_cast<int>(pairs_.size())};
+  }
+  pairs_from_broad_phase_ = pairs_.size();
+  // Every pair is new to the CCD.
+  std::fill(changed_in_pass_.begin(), changed_in_pass_.end(), pass_);
 }
 
 void Coupler::repulsion(double dt, CouplingStats& stats) {
@@ -242,10 +288,28 @@ void Coupler::respond_to_hit(const Pair& pr, double t, double dt) {
   contacts_.push_back({p, pr.tri, b, n, 0.0, true, dvn});
 }
 
+void Coupler::refresh_pairs(double dt, CouplingStats& stats) {
+  if (!pairs_stale_ && requery_.empty()) return;
+  const auto t0 = Clock::now();
+  if (pairs_stale_) {
+    broad_phase(dt);
+    ++stats.broad_phases;
+  } else {
+    requery_particles(dt);
+  }
+  stats.seconds.broadphase += since(t0);
+}
+
 bool Coupler::ccd_pass(double dt, CouplingStats& stats) {
-  if (pairs_stale_) broad_phase(dt);
+  // Pass k tests only pairs with a point whose velocity changed in pass k - 1 or later (the repulsion
+  // is pass 0): any other pair was cleared with the very same motion before.
+  const int tested_since = pass_;
+  ++pass_;
+  refresh_pairs(dt, stats);
   bool any = false;
-  for (const Pair& pr : pairs_) {
+  for (size_t k = 0; k < pairs_.size(); ++k) {
+    const Pair pr = pairs_[k];
+    if (!changed_since(pr, tested_since)) continue;
     ++stats.ccd_candidate_pairs;
     double t;
     if (!ccd_hit(pr, dt, t)) continue;
@@ -267,10 +331,12 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
   std::vector<char> retired(pairs_.size(), 0);
   std::vector<int> members;
   for (;;) {
-    if (pairs_stale_) {
-      broad_phase(dt);
+    const bool full = pairs_stale_;
+    refresh_pairs(dt, stats);
+    if (full)
       retired.assign(pairs_.size(), 0);
-    }
+    else
+      retired.resize(pairs_.size(), 0);
     std::vector<int> touched_roots;
     for (size_t k = 0; k < pairs_.size(); ++k) {
       if (retired[k]) continue;
@@ -408,8 +474,13 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
       for (size_t i = 0; i < body.x0.size(); ++i) particles_.push_back(off + static_cast<int>(i));
   }
   v_in_ = v_;
+  is_particle_.assign(x0_.size(), 0);
+  for (int p : particles_) is_particle_[p] = 1;
+  changed_in_pass_.assign(x0_.size(), 0);
+  pass_ = 0;
 
   broad_phase(dt);
+  stats.broad_phases = 1;
   stats.candidate_pairs = static_cast<long>(pairs_.size());
   stats.seconds.broadphase = since(t0);
 

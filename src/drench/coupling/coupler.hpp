@@ -47,6 +47,7 @@ struct PhaseSeconds {
 struct CouplingStats {
   PhaseSeconds seconds;
   long candidate_pairs = 0;      // particle-triangle pairs from the broad phase
+  int broad_phases = 0;          // 1, plus one for each time impulses moved points off their reserved boxes
   long proximity_pairs = 0;      // pairs within h at the window start
   long contacts = 0;             // pairs that received a normal impulse
   long ccd_candidate_pairs = 0;  // narrow-phase CCD tests, summed over passes
@@ -101,6 +102,7 @@ class Coupler {
   void broad_phase(double dt);
   void repulsion(double dt, CouplingStats& stats);
   bool ccd_pass(double dt, CouplingStats& stats);
+  void refresh_pairs(double dt, CouplingStats& stats);
   bool ccd_hit(const Pair& pair, double dt, double& t) const;
   void respond_to_hit(const Pair& pair, double t, double dt);
   double eta() const { return params_.ccd_tolerance * params_.thickness; }
@@ -110,6 +112,9 @@ class Coupler {
   double effective_inverse_mass(int p, int tri, const Vec3& b) const;
   Vec3 relative_velocity(int p, int tri, const Vec3& b) const;
   bool still_in_reserved_box(int point, double dt) const;
+  void requery_particles(double dt);
+  Aabb reserved_box(int point, double dt) const;
+  bool changed_since(const Pair& pair, int pass) const;
 
   CouplingParams params_;
   // Global arrays over the points of all bodies, rebuilt per window.
@@ -121,8 +126,14 @@ class Coupler {
   std::vector<Aabb> reserved_;   // per point: the box its motion may use without a new broad phase
   std::vector<Aabb> tri_boxes_;
   std::vector<Pair> pairs_;
+  size_t pairs_from_broad_phase_ = 0;
   SpatialHash hash_;
-  bool pairs_stale_ = false;
+  bool pairs_stale_ = false;            // a mesh vertex left its reserved box: redo the broad phase
+  std::vector<int> requery_;            // particles that left their reserved boxes
+  std::vector<char> is_particle_;
+  std::vector<std::pair<int, int>> pair_range_;  // per particle: its pairs in pairs_ from the broad phase
+  std::vector<int> changed_in_pass_;    // per point: the last CCD pass that changed its velocity
+  int pass_ = 0;                        // current CCD pass (repulsion counts as pass 0)
   Vec3 external_impulse_ = Vec3::Zero();
   double current_dt_ = 0;
   std::vector<Contact> contacts_;

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <fstream>
+#include <cstdio>
 #include <iostream>
 #include <nlohmann/json.hpp>
 #include <memory>
@@ -208,7 +209,17 @@ int bench_coupling(const BenchCouplingOptions& o) {
     std::filesystem::create_directories(o.out);
     std::ofstream(std::filesystem::path(o.out) / "summary.json") << j.dump(2) << "\n";
   }
-  if (o.json) {
+  if (o.row) {
+    // One Markdown table row: the bench script collects these.
+    const auto& c = j["coupling"];
+    const auto& ph = c["phases_seconds"];
+    auto ms = [&](const char* phase) { return 1e3 * ph[phase].get<double>() / o.windows; };
+    std::printf("| %d | %zu | %g | %g | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %ld | %.3f | %.1e | %ld | %ld |\n",
+                o.particles, sheet.triangles.size(), h, dt, to_string(params.ccd), to_string(params.slip),
+                c["ms_per_window_median"].get<double>(), c["ms_per_window_p99"].get<double>(), ms("broadphase"),
+                ms("repulsion"), ms("ccd"), ms("friction"), ms("failsafe"), leaks,
+                j["min_distance_over_thickness"].get<double>(), momentum_error, impacts, zones);
+  } else if (o.json) {
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << "bench-coupling: " << o.particles << " particles, " << sheet.triangles.size()

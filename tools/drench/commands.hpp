@@ -18,6 +18,7 @@ struct BenchCouplingOptions {
   std::string out;
   int frame_every = 10;
   bool json = false;
+  bool row = false;  // print one Markdown table row (for bench/)
 };
 int bench_coupling(const BenchCouplingOptions& options);
 

@@ -29,6 +29,7 @@ int main(int argc, char** argv) {
   bench->add_option("--out", bc.out, "output directory (summary.json, frames/)");
   bench->add_option("--frame-every", bc.frame_every, "windows between frames")->capture_default_str();
   bench->add_flag("--json", bc.json, "print the summary as JSON");
+  bench->add_flag("--row", bc.row, "print one Markdown table row (used by bench/coupling.sh)");
 
   try {
     app.parse(argc, argv);

@@ -6,12 +6,12 @@
 #include <algorithm>
 #include <chrono>
 #include <cmath>
+#include <cstdio>
 #include <filesystem>
 #include <fstream>
-#include <cstdio>
 #include <iostream>
-#include <nlohmann/json.hpp>
 #include <memory>
+#include <nlohmann/json.hpp>
 #include <random>
 
 #include "commands.hpp"
@@ -23,12 +23,14 @@ namespace drench::cli {
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 struct Sheet {
-  int n;           // cells per side
-  double size;     // side length (m)
-  double sag;      // mean sag depth at the centre (m)
+  int n;        // cells per side
+  double size;  // side length (m)
+  double sag;   // mean sag depth at the centre (m)
   std::vector<Tri> triangles;
   std::vector<double> inv_mass;
 
@@ -126,7 +128,8 @@ int bench_coupling(const BenchCouplingOptions& o) {
       const int m = sheet.n + 1, ix = i % m, iz = i / m;
       Vec3 sum = Vec3::Zero();
       int count = 0;
-      for (int k : {ix > 0 ? i - 1 : -1, ix < sheet.n ? i + 1 : -1, iz > 0 ? i - m : -1, iz < sheet.n ? i + m : -1})
+      for (int k :
+           {ix > 0 ? i - 1 : -1, ix < sheet.n ? i + 1 : -1, iz > 0 ? i - m : -1, iz < sheet.n ? i + m : -1})
         if (k >= 0) sum += deviation[k], ++count;
       cloth_x1[i] = sheet.target(i, t + dt) + 0.8 * (0.5 * deviation[i] + 0.5 * sum / count);
     }
@@ -147,7 +150,8 @@ int bench_coupling(const BenchCouplingOptions& o) {
     for (int i = 0; i < nodes; ++i) cloth_x1[i] = cloth_x[i] + dt * cloth_v[i];
 
     const auto t1 = Clock::now();
-    const BodyView final_bodies[2] = {{px, px1, pw, {}}, {cloth_x, cloth_x1, sheet.inv_mass, sheet.triangles}};
+    const BodyView final_bodies[2] = {{px, px1, pw, {}},
+                                      {cloth_x, cloth_x1, sheet.inv_mass, sheet.triangles}};
     leaks += verify_no_leaks(final_bodies).leaks;
     verify_s += since(t1);
 
@@ -157,12 +161,13 @@ int bench_coupling(const BenchCouplingOptions& o) {
 
     const CouplingStats& st = r.stats;
     if (std::getenv("DRENCH_DEBUG"))
-      std::cerr << "w " << w << " ms " << 1e3 * s << " cand " << st.candidate_pairs << " bp " << st.broad_phases << " prox " << st.proximity_pairs
-                << " contacts " << st.contacts << " passes " << st.ccd_passes << " impacts " << st.impacts
-                << " zones " << st.failsafe_zones << " unres " << st.failsafe_unresolved << " mind/h "
-                << st.min_distance / h << "\n";
+      std::cerr << "w " << w << " ms " << 1e3 * s << " cand " << st.candidate_pairs << " bp "
+                << st.broad_phases << " prox " << st.proximity_pairs << " contacts " << st.contacts
+                << " passes " << st.ccd_passes << " impacts " << st.impacts << " zones " << st.failsafe_zones
+                << " unres " << st.failsafe_unresolved << " mind/h " << st.min_distance / h << "\n";
     phases.broadphase += st.seconds.broadphase, phases.repulsion += st.seconds.repulsion;
-    phases.ccd += st.seconds.ccd, phases.friction += st.seconds.friction, phases.failsafe += st.seconds.failsafe;
+    phases.ccd += st.seconds.ccd, phases.friction += st.seconds.friction,
+        phases.failsafe += st.seconds.failsafe;
     candidates += st.candidate_pairs, ccd_pairs += st.ccd_candidate_pairs, impacts += st.impacts;
     zones += st.failsafe_zones, unresolved += st.failsafe_unresolved, contacts += st.contacts;
     momentum_error = std::max(momentum_error, st.momentum_error);
@@ -172,7 +177,9 @@ int bench_coupling(const BenchCouplingOptions& o) {
 
   std::vector<double> sorted = window_ms;
   std::sort(sorted.begin(), sorted.end());
-  auto pct = [&](double q) { return sorted[std::min(sorted.size() - 1, size_t(q * (sorted.size() - 1) + 0.5))]; };
+  auto pct = [&](double q) {
+    return sorted[std::min(sorted.size() - 1, size_t(q * (sorted.size() - 1) + 0.5))];
+  };
   nlohmann::json j = {
       {"scene", "bench-coupling"},
       {"windows", o.windows},
@@ -214,17 +221,19 @@ int bench_coupling(const BenchCouplingOptions& o) {
     const auto& c = j["coupling"];
     const auto& ph = c["phases_seconds"];
     auto ms = [&](const char* phase) { return 1e3 * ph[phase].get<double>() / o.windows; };
-    std::printf("| %d | %zu | %g | %g | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %ld | %.3f | %.1e | %ld | %ld |\n",
-                o.particles, sheet.triangles.size(), h, dt, to_string(params.ccd), to_string(params.slip),
-                c["ms_per_window_median"].get<double>(), c["ms_per_window_p99"].get<double>(), ms("broadphase"),
-                ms("repulsion"), ms("ccd"), ms("friction"), ms("failsafe"), leaks,
-                j["min_distance_over_thickness"].get<double>(), momentum_error, impacts, zones);
+    std::printf(
+        "| %d | %zu | %g | %g | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %ld | %.3f | %.1e "
+        "| %ld | %ld |\n",
+        o.particles, sheet.triangles.size(), h, dt, to_string(params.ccd), to_string(params.slip),
+        c["ms_per_window_median"].get<double>(), c["ms_per_window_p99"].get<double>(), ms("broadphase"),
+        ms("repulsion"), ms("ccd"), ms("friction"), ms("failsafe"), leaks,
+        j["min_distance_over_thickness"].get<double>(), momentum_error, impacts, zones);
   } else if (o.json) {
     std::cout << j.dump(2) << "\n";
   } else {
     std::cout << "bench-coupling: " << o.particles << " particles, " << sheet.triangles.size()
-              << " cloth triangles, " << o.windows << " windows of dt = " << dt << ", h = " << h
-              << ", ccd " << to_string(params.ccd) << ", slip " << to_string(params.slip) << "\n"
+              << " cloth triangles, " << o.windows << " windows of dt = " << dt << ", h = " << h << ", ccd "
+              << to_string(params.ccd) << ", slip " << to_string(params.slip) << "\n"
               << "  leaks: " << leaks << "\n"
               << "  coupling ms per window: median " << pct(0.5) << ", p99 " << pct(0.99) << "\n"
               << "  min distance / h: " << j["min_distance_over_thickness"] << "\n"

@@ -26,12 +26,16 @@ Slip parse_slip(const std::string& s) {
 const char* to_string(CcdMode m) {
   return m == CcdMode::always ? "always" : m == CcdMode::automatic ? "auto" : "off";
 }
-const char* to_string(Slip s) { return s == Slip::free ? "free" : "no-slip"; }
+const char* to_string(Slip s) {
+  return s == Slip::free ? "free" : "no-slip";
+}
 
 namespace {
 
 using Clock = std::chrono::steady_clock;
-double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
+double since(Clock::time_point t) {
+  return std::chrono::duration<double>(Clock::now() - t).count();
+}
 
 // Union-find over point indices, for the impact zones.
 struct Zones {
@@ -231,12 +235,15 @@ void Coupler::repulsion(double dt, CouplingStats& stats) {
 bool Coupler::ccd_hit(const Pair& pr, double dt, double& t) const {
   const Tri& tr = tris_[pr.tri];
   const int p = pr.particle;
+  // A pair that starts closer than eta would count as a hit whatever it does; for it the tolerance
+  // shrinks to half its start distance, so the CCD reports approach, not the state it started in.
+  const double d = point_triangle_distance_lower_bound(x0_[p], x0_[tr[0]], x0_[tr[1]], x0_[tr[2]]);
+  const double tolerance = std::min(eta(), 0.5 * std::max(d, 0.0));
   if (params_.ccd == CcdMode::automatic) {
     // Skip the pair when the relative motion cannot close the gap at the start: a conservative bound.
     const Vec3 vp = v_[p] - v_[tr[0]], vb = v_[tr[1]] - v_[tr[0]], vc = v_[tr[2]] - v_[tr[0]];
     const double reach = dt * (vp.norm() + std::max(vb.norm(), vc.norm()));
-    const double d = point_triangle_distance_lower_bound(x0_[p], x0_[tr[0]], x0_[tr[1]], x0_[tr[2]]);
-    if (d - reach * (1 + 1e-12) > eta()) return false;
+    if (d - reach * (1 + 1e-12) > tolerance) return false;
   }
   PointTriangleMotion m;
   m.p0 = x0_[p], m.a0 = x0_[tr[0]], m.b0 = x0_[tr[1]], m.c0 = x0_[tr[2]];
@@ -244,7 +251,7 @@ bool Coupler::ccd_hit(const Pair& pr, double dt, double& t) const {
   m.a1 = x0_[tr[0]] + dt * v_[tr[0]];
   m.b1 = x0_[tr[1]] + dt * v_[tr[1]];
   m.c1 = x0_[tr[2]] + dt * v_[tr[2]];
-  const CcdHit hit = point_triangle_ccd(m, eta());
+  const CcdHit hit = point_triangle_ccd(m, tolerance);
   t = hit.t;
   return hit.hit;
 }
@@ -338,6 +345,10 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
     else
       retired.resize(pairs_.size(), 0);
     std::vector<int> touched_roots;
+    // A hit is beyond the zones only when its points were one zone, already moving rigidly, before this
+    // sweep; points united during the sweep become rigid at its end.
+    std::vector<int> root_before(x0_.size());
+    for (size_t i = 0; i < x0_.size(); ++i) root_before[i] = zones.find(static_cast<int>(i));
     for (size_t k = 0; k < pairs_.size(); ++k) {
       if (retired[k]) continue;
       double t;
@@ -345,9 +356,10 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
       if (!ccd_hit(pairs_[k], dt, t)) continue;
       const Tri& tr = tris_[pairs_[k].tri];
       const int p = pairs_[k].particle;
-      bool merged = false;
-      for (int i = 0; i < 3; ++i) merged |= zones.unite(p, tr[i]);
-      if (!merged) {
+      const bool one_zone = root_before[p] == root_before[tr[0]] && root_before[p] == root_before[tr[1]] &&
+                            root_before[p] == root_before[tr[2]];
+      for (int i = 0; i < 3; ++i) zones.unite(p, tr[i]);
+      if (one_zone) {
         retired[k] = 1;  // already one rigid zone: nothing more a zone can do
         ++stats.failsafe_unresolved;
         continue;
@@ -518,8 +530,9 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
     if (!c.active) continue;
     const Tri& t = tris_[c.tri];
     auto end = [&](int i) -> Vec3 { return x0_[i] + dt * v_[i]; };
-    stats.min_distance = std::min(
-        stats.min_distance, closest_point_on_triangle(end(c.particle), end(t[0]), end(t[1]), end(t[2])).distance);
+    stats.min_distance =
+        std::min(stats.min_distance,
+                 closest_point_on_triangle(end(c.particle), end(t[0]), end(t[1]), end(t[2])).distance);
     auto tangential_speed = [&](const std::vector<Vec3>& v) {
       const Vec3 vr = v[c.particle] - (c.b[0] * v[t[0]] + c.b[1] * v[t[1]] + c.b[2] * v[t[2]]);
       return (vr - vr.dot(c.n) * c.n).norm();

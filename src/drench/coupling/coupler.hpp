@@ -22,20 +22,23 @@ struct CouplingParams {
   double thickness = 0.001;  // h (m): the cloth's half-thickness that particles keep from its mid-surface
   double stiffness = 1e4;    // k of eq. 4 (N/m)
   CcdMode ccd = CcdMode::always;
-  double friction = 0.0;     // mu of eq. 8; 0 = free slip (unless slip is no_slip)
-  Slip slip = Slip::free;    // no_slip: relative tangential velocity at contact is removed
-  int iterations = 4;        // Gauss-Seidel sweeps of the repulsion impulses
-  int ccd_passes = 8;        // CCD passes before the fail-safe takes over
+  double friction = 0.0;        // mu of eq. 8; 0 = free slip (unless slip is no_slip)
+  Slip slip = Slip::free;       // no_slip: relative tangential velocity at contact is removed
+  int iterations = 4;           // Gauss-Seidel sweeps of the repulsion impulses
+  int ccd_passes = 8;           // CCD passes before the fail-safe takes over
   double ccd_tolerance = 0.01;  // CCD reports a point closer than this * h to a triangle as a hit
-  double separation = 0.1;      // a CCD impulse leaves at least this * h of gap at the window's end
-  double spring_cap = 0.1;      // Bridson's cap: one window's elastic impulse opens at most this * overlap
+  // A CCD impulse aims at this * h of gap at the window's end: exactly so against a kinematic triangle;
+  // a free triangle tilts under the impulse and may end closer, but never within ccd_tolerance * h (the
+  // CCD passes go on until no pair comes that close).
+  double separation = 0.1;
+  double spring_cap = 0.1;  // Bridson's cap: one window's elastic impulse opens at most this * overlap
 };
 
 // One participant's state for a window: start positions, candidate end positions (what its solver
 // would do without contact), inverse masses (0 = pinned / kinematic), and triangles for meshes.
 struct BodyView {
-  std::span<const Vec3> x0;         // #N start positions
-  std::span<const Vec3> x1;         // #N candidate end positions
+  std::span<const Vec3> x0;          // #N start positions
+  std::span<const Vec3> x1;          // #N candidate end positions
   std::span<const double> inv_mass;  // #N inverse masses (1/kg), >= 0
   std::span<const Tri> triangles;    // #T vertex indices into this body; empty for a particle body
 };
@@ -90,7 +93,7 @@ class Coupler {
     int tri;       // global triangle index
   };
   // A particle-triangle pair that is, or was made, a contact in this window.
-    struct Contact {
+  struct Contact {
     int particle, tri;
     Vec3 b;          // barycentric weights of the triangle point in contact
     Vec3 n;          // unit normal, pointing from the triangle towards the particle
@@ -121,19 +124,19 @@ class Coupler {
   std::vector<Vec3> x0_, v_, v_in_;
   std::vector<double> w_;
   std::vector<int> body_of_, offset_;
-  std::vector<Tri> tris_;        // global point indices
-  std::vector<int> particles_;   // global indices of particle-body points
-  std::vector<Aabb> reserved_;   // per point: the box its motion may use without a new broad phase
+  std::vector<Tri> tris_;       // global point indices
+  std::vector<int> particles_;  // global indices of particle-body points
+  std::vector<Aabb> reserved_;  // per point: the box its motion may use without a new broad phase
   std::vector<Aabb> tri_boxes_;
   std::vector<Pair> pairs_;
   size_t pairs_from_broad_phase_ = 0;
   SpatialHash hash_;
-  bool pairs_stale_ = false;            // a mesh vertex left its reserved box: redo the broad phase
-  std::vector<int> requery_;            // particles that left their reserved boxes
+  bool pairs_stale_ = false;  // a mesh vertex left its reserved box: redo the broad phase
+  std::vector<int> requery_;  // particles that left their reserved boxes
   std::vector<char> is_particle_;
   std::vector<std::pair<int, int>> pair_range_;  // per particle: its pairs in pairs_ from the broad phase
-  std::vector<int> changed_in_pass_;    // per point: the last CCD pass that changed its velocity
-  int pass_ = 0;                        // current CCD pass (repulsion counts as pass 0)
+  std::vector<int> changed_in_pass_;             // per point: the last CCD pass that changed its velocity
+  int pass_ = 0;                                 // current CCD pass (repulsion counts as pass 0)
   Vec3 external_impulse_ = Vec3::Zero();
   double current_dt_ = 0;
   std::vector<Contact> contacts_;

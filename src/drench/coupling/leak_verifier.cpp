@@ -12,11 +12,15 @@ using IVec = std::array<Int, 3>;
 
 // ---- exact integer geometry --------------------------------------------------------------------
 
-IVec sub(const IVec& a, const IVec& b) { return {a[0] - b[0], a[1] - b[1], a[2] - b[2]}; }
+IVec sub(const IVec& a, const IVec& b) {
+  return {a[0] - b[0], a[1] - b[1], a[2] - b[2]};
+}
 IVec cross(const IVec& a, const IVec& b) {
   return {a[1] * b[2] - a[2] * b[1], a[2] * b[0] - a[0] * b[2], a[0] * b[1] - a[1] * b[0]};
 }
-Int dot(const IVec& a, const IVec& b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+Int dot(const IVec& a, const IVec& b) {
+  return a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+}
 
 // A polynomial on the current interval in scaled Bernstein form: the true coefficients are c_k / s for
 // one positive s, so the signs of c_k bound the polynomial's sign (convex hull property).
@@ -172,7 +176,8 @@ bool float_filter_clears(const Vec3& p0, const Vec3& a0, const Vec3& b0, const V
                        segment_distance(P[0], C[0], Vec3::Zero())});
   if (nn > 0) d = std::min(d, std::abs(n.dot(P[0])) / nn);
   const double reach = (P[1] - P[0]).norm() + std::max((B[1] - B[0]).norm(), (C[1] - C[0]).norm());
-  const double scale = std::max({P[0].norm(), B[0].norm(), C[0].norm(), P[1].norm(), B[1].norm(), C[1].norm()});
+  const double scale =
+      std::max({P[0].norm(), B[0].norm(), C[0].norm(), P[1].norm(), B[1].norm(), C[1].norm()});
   return d - reach > 1e3 * u * scale;
 }
 

@@ -11,9 +11,9 @@
 namespace drench {
 
 struct LeakReport {
-  long leaks = 0;            // particles whose segment touches some triangle (distance exactly 0)
-  long pairs_tested = 0;     // pairs whose boxes overlap
-  long exact_tests = 0;      // pairs that needed exact arithmetic
+  long leaks = 0;         // particles whose segment touches some triangle (distance exactly 0)
+  long pairs_tested = 0;  // pairs whose boxes overlap
+  long exact_tests = 0;   // pairs that needed exact arithmetic
   std::vector<std::pair<int, int>> leaking;  // (body, point) of each leaking particle
 };
 

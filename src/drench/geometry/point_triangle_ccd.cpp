@@ -9,10 +9,14 @@ namespace {
 
 constexpr double u = kUnitRoundoff;
 
-inline Vec3 abs3(const Vec3& v) { return v.cwiseAbs(); }
+inline Vec3 abs3(const Vec3& v) {
+  return v.cwiseAbs();
+}
 
 // det[x, y, z] and the permanent of the absolute values, which bounds its rounding error.
-inline double triple(const Vec3& x, const Vec3& y, const Vec3& z) { return x.cross(y).dot(z); }
+inline double triple(const Vec3& x, const Vec3& y, const Vec3& z) {
+  return x.cross(y).dot(z);
+}
 inline double triple_abs(const Vec3& x, const Vec3& y, const Vec3& z) {
   const Vec3 ax = abs3(x), ay = abs3(y), az = abs3(z);
   return (ax[1] * ay[2] + ax[2] * ay[1]) * az[0] + (ax[2] * ay[0] + ax[0] * ay[2]) * az[1] +
@@ -47,8 +51,8 @@ double point_triangle_distance_lower_bound(const Vec3& p, const Vec3& a, const V
   // A segment distance |p - q(s)| is at least the true one for any s in [0, 1], so only its own rounding
   // counts, whatever the accuracy of s.
   const Vec3 ab = b - a, ac = c - a, bc = c - b, ap = p - a;
-  const double scale = std::max({ap.lpNorm<Eigen::Infinity>(), ab.lpNorm<Eigen::Infinity>(),
-                                 ac.lpNorm<Eigen::Infinity>()});
+  const double scale =
+      std::max({ap.lpNorm<Eigen::Infinity>(), ab.lpNorm<Eigen::Infinity>(), ac.lpNorm<Eigen::Infinity>()});
   const Vec3* v[3] = {&a, &b, &c};
   double edges = std::numeric_limits<double>::infinity();
   for (int i = 0; i < 3; ++i) {
@@ -68,8 +72,9 @@ double point_triangle_distance_lower_bound(const Vec3& p, const Vec3& a, const V
   // Edge functions ((e1 - e0) x (p - e0)) . n: negative beyond an edge. The bound covers the rounding
   // of the function and that of n itself (componentwise below 2u times the absolute cross product).
   const Vec3 aa = ab.cwiseAbs(), ca = ac.cwiseAbs();
-  const Vec3 n_err = 4 * u *
-                     Vec3(aa[1] * ca[2] + aa[2] * ca[1], aa[2] * ca[0] + aa[0] * ca[2], aa[0] * ca[1] + aa[1] * ca[0]);
+  const Vec3 n_err =
+      4 * u *
+      Vec3(aa[1] * ca[2] + aa[2] * ca[1], aa[2] * ca[0] + aa[0] * ca[2], aa[0] * ca[1] + aa[1] * ca[0]);
   bool outside = false;
   for (int i = 0; i < 3 && !outside; ++i) {
     const Vec3& e0 = *v[i];
@@ -90,9 +95,9 @@ CcdHit point_triangle_ccd(const PointTriangleMotion& m, double eta, int max_dept
 
   // Quick rejection by boxes of the relative motion (the point against the triangle that contains the
   // origin at all times), inflated by eta and by rounding.
-  const double scale = std::max({P0.lpNorm<Eigen::Infinity>(), P1.lpNorm<Eigen::Infinity>(),
-                                 B0.lpNorm<Eigen::Infinity>(), B1.lpNorm<Eigen::Infinity>(),
-                                 C0.lpNorm<Eigen::Infinity>(), C1.lpNorm<Eigen::Infinity>()});
+  const double scale =
+      std::max({P0.lpNorm<Eigen::Infinity>(), P1.lpNorm<Eigen::Infinity>(), B0.lpNorm<Eigen::Infinity>(),
+                B1.lpNorm<Eigen::Infinity>(), C0.lpNorm<Eigen::Infinity>(), C1.lpNorm<Eigen::Infinity>()});
   {
     Aabb tri;
     tri.add(Vec3::Zero());

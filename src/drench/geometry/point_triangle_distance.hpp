@@ -7,9 +7,9 @@ namespace drench {
 enum class Feature { face, edge01, edge12, edge20, vertex0, vertex1, vertex2 };
 
 struct ClosestPoint {
-  Vec3 point;               // closest point on the (closed) triangle
-  Vec3 barycentric;         // weights of x0, x1, x2; non-negative, sum 1
-  double distance = 0.0;    // |p - point|
+  Vec3 point;             // closest point on the (closed) triangle
+  Vec3 barycentric;       // weights of x0, x1, x2; non-negative, sum 1
+  double distance = 0.0;  // |p - point|
   Feature feature = Feature::face;
 };
 

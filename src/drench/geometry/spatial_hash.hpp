@@ -57,8 +57,7 @@ void SpatialHash::query(const Aabb& box, F&& f) const {
   const int64_t span = (hi - lo + Cell::Ones()).prod();
   if (span > kMaxCellsPerBox) {  // a huge query box: scanning every box is cheaper
     for (uint32_t id = 0; id < boxes_.size(); ++id)
-      if (boxes_[id].overlaps(box) &&
-          std::find(oversized_.begin(), oversized_.end(), id) == oversized_.end())
+      if (boxes_[id].overlaps(box) && std::find(oversized_.begin(), oversized_.end(), id) == oversized_.end())
         f(id);
     return;
   }

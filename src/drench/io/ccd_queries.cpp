@@ -42,7 +42,8 @@ std::vector<CcdQuery> read_ccd_queries(const std::string& path) {
     std::string cell;
     while (std::getline(ss, cell, ',')) f.push_back(cell);
     const std::string where = path + ":" + std::to_string(lineno);
-    if (f.size() != 7) throw std::runtime_error(where + ": expected 7 fields, got " + std::to_string(f.size()));
+    if (f.size() != 7)
+      throw std::runtime_error(where + ": expected 7 fields, got " + std::to_string(f.size()));
     for (int c = 0; c < 3; ++c) rows[row][c] = exact_double(f[2 * c], f[2 * c + 1], where);
     if (f[6] != "0" && f[6] != "1") throw std::runtime_error(where + ": truth must be 0 or 1");
     truth[row] = f[6] == "1";

@@ -13,18 +13,15 @@
 
 #include "drench/coupling/leak_verifier.hpp"
 #include "drench/io/ccd_queries.hpp"
+#include "test_support.hpp"
 
 namespace drench {
 namespace {
 
+using test::static_triangle;
+
 bool touch(const PointTriangleMotion& m) {
   return exact_point_triangle_touch(m.p0, m.a0, m.b0, m.c0, m.p1, m.a1, m.b1, m.c1);
-}
-
-// A triangle that does not move, and a point moving from p0 to p1.
-PointTriangleMotion static_triangle(const Vec3& p0, const Vec3& p1, const Vec3& a, const Vec3& b,
-                                    const Vec3& c) {
-  return {p0, a, b, c, p1, a, b, c};
 }
 
 // The unit right triangle in the plane z = 0.
@@ -34,13 +31,10 @@ const Vec3 kA(0, 0, 0), kB(1, 0, 0), kC(0, 1, 0);
 // Benchmark queries with exact ground truth (Wang et al. 2021, handcrafted vertex-face set).
 
 TEST(ExactPointTriangleTouch, agrees_with_exact_truth_of_every_ccd_query) {
-  const std::filesystem::path folder = DRENCH_SHARED_DATA "/ccd-queries";
+  const std::filesystem::path folder = test::ccd_query_folder();
   if (!std::filesystem::is_directory(folder))
     GTEST_SKIP() << "CCD query folder " << folder << " is absent; nothing to check";
-  std::vector<std::filesystem::path> files;
-  for (const auto& entry : std::filesystem::directory_iterator(folder))
-    if (entry.is_regular_file() && entry.path().extension() == ".csv") files.push_back(entry.path());
-  std::sort(files.begin(), files.end());
+  const std::vector<std::filesystem::path> files = test::ccd_query_files();
   ASSERT_FALSE(files.empty()) << "no .csv files in " << folder;
 
   int queries = 0, positives = 0, missed = 0, conservative = 0;

@@ -16,29 +16,17 @@
 
 #include "drench/geometry/point_triangle_ccd.hpp"
 #include "drench/io/ccd_queries.hpp"
+#include "test_support.hpp"
 
 namespace drench {
 namespace {
 
-// A triangle that does not move, and a point moving from p0 to p1.
-PointTriangleMotion static_triangle(const Vec3& p0, const Vec3& p1, const Vec3& a, const Vec3& b,
-                                    const Vec3& c) {
-  return {p0, a, b, c, p1, a, b, c};
-}
+using test::min_sine;
+using test::random_vec;
+using test::static_triangle;
 
 PointTriangleMotion translated(const PointTriangleMotion& m, const Vec3& d) {
   return {m.p0 + d, m.a0 + d, m.b0 + d, m.c0 + d, m.p1 + d, m.a1 + d, m.b1 + d, m.c1 + d};
-}
-
-Vec3 random_vec(std::mt19937_64& rng, double lo, double hi) {
-  std::uniform_real_distribution<double> u(lo, hi);
-  return {u(rng), u(rng), u(rng)};
-}
-
-double min_sine(const Vec3& a, const Vec3& b, const Vec3& c) {
-  const double area2 = (b - a).cross(c - a).norm();
-  const double lmax2 = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
-  return area2 / lmax2;
 }
 
 // The unit right triangle in the plane z = 0, used by most hand-made cases.
@@ -48,13 +36,10 @@ const Vec3 kA(0, 0, 0), kB(1, 0, 0), kC(0, 1, 0);
 // Benchmark queries with exact ground truth (Wang et al. 2021, handcrafted vertex-face set).
 
 TEST(PointTriangleCcdQueries, every_query_file_has_zero_false_negatives_at_eta_0) {
-  const std::filesystem::path folder = DRENCH_SHARED_DATA "/ccd-queries";
+  const std::filesystem::path folder = test::ccd_query_folder();
   if (!std::filesystem::is_directory(folder))
     GTEST_SKIP() << "CCD query folder " << folder << " is absent; nothing to check";
-  std::vector<std::filesystem::path> files;
-  for (const auto& entry : std::filesystem::directory_iterator(folder))
-    if (entry.is_regular_file() && entry.path().extension() == ".csv") files.push_back(entry.path());
-  std::sort(files.begin(), files.end());
+  const std::vector<std::filesystem::path> files = test::ccd_query_files();
   ASSERT_FALSE(files.empty()) << "no .csv files in " << folder;
 
   int queries = 0, positives = 0, false_negatives = 0, false_positives = 0;

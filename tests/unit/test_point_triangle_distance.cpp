@@ -9,9 +9,13 @@
 #include <vector>
 
 #include "drench/geometry/point_triangle_distance.hpp"
+#include "test_support.hpp"
 
 namespace drench {
 namespace {
+
+using test::min_sine;
+using test::random_vec;
 
 using Rational = boost::multiprecision::cpp_rational;
 
@@ -76,18 +80,6 @@ void expect_consistent(const ClosestPoint& cp, const Vec3& p, const Vec3& x0, co
   const Vec3 from_weights = cp.barycentric[0] * x0 + cp.barycentric[1] * x1 + cp.barycentric[2] * x2;
   EXPECT_LE((from_weights - cp.point).norm(), 4e-16 * scale);
   EXPECT_NEAR(cp.distance, (p - cp.point).norm(), 4e-16 * scale);
-}
-
-Vec3 random_vec(std::mt19937_64& rng, double lo, double hi) {
-  std::uniform_real_distribution<double> u(lo, hi);
-  return {u(rng), u(rng), u(rng)};
-}
-
-// Sine of the sharpest angle: 1 / how badly the triangle is conditioned.
-double min_sine(const Vec3& a, const Vec3& b, const Vec3& c) {
-  const double area2 = (b - a).cross(c - a).norm();
-  const double lmax2 = std::max({(b - a).squaredNorm(), (c - a).squaredNorm(), (c - b).squaredNorm()});
-  return area2 / lmax2;
 }
 
 TEST(PointTriangleDistance, random_points_never_beaten_by_dense_sampling) {

@@ -53,6 +53,44 @@ struct Zones {
   }
 };
 
+// v(x) = v_center + omega x (x - center).
+struct RigidMotion {
+  Vec3 center, v_center, omega;
+  Vec3 velocity(const Vec3& x) const { return v_center + omega.cross(x - center); }
+};
+
+// The rigid motion that keeps the weighted linear and angular momentum of the points (for unit weights,
+// the least-squares rigid fit of their velocities). A pseudo-inverse of the inertia tensor covers
+// collinear points, which have no inertia about their axis.
+template <class Weight>
+RigidMotion rigid_fit(const std::vector<int>& points, const std::vector<Vec3>& x, const std::vector<Vec3>& v,
+                      Weight&& weight) {
+  double mass = 0;
+  Vec3 center = Vec3::Zero(), momentum = Vec3::Zero();
+  for (int i : points) {
+    const double m = weight(i);
+    mass += m;
+    center += m * x[i];
+    momentum += m * v[i];
+  }
+  center /= mass;
+  Vec3 angular = Vec3::Zero();
+  Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
+  for (int i : points) {
+    const double m = weight(i);
+    const Vec3 r = x[i] - center;
+    angular += m * r.cross(v[i]);
+    inertia += m * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());
+  }
+  Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia);
+  const Vec3 ev = eig.eigenvalues();
+  Vec3 inv = Vec3::Zero();
+  for (int k = 0; k < 3; ++k)
+    if (ev[k] > 1e-12 * ev.maxCoeff()) inv[k] = 1.0 / ev[k];
+  const Vec3 omega = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() * angular;
+  return {center, momentum / mass, omega};
+}
+
 }  // namespace
 
 bool Coupler::still_in_reserved_box(int point, double dt) const {
@@ -126,7 +164,7 @@ Vec3 Coupler::relative_velocity(int p, int tri, const Vec3& b) const {
 }
 
 void Coupler::tangential(int p, int tri, const Vec3& b, const Vec3& n, double dvn) {
-  if (params_.slip == Slip::free && params_.friction <= 0) return;
+  if (!tangential_on()) return;
   const double w_eff = effective_inverse_mass(p, tri, b);
   if (!(w_eff > 0)) return;
   const Vec3 vr = relative_velocity(p, tri, b);
@@ -202,7 +240,6 @@ void Coupler::repulsion(double dt, CouplingStats& stats) {
   stats.proximity_pairs = static_cast<long>(contacts_.size());
 
   // Gauss-Seidel sweeps: normal impulses pair after pair, then the tangential condition on the contacts.
-  const bool tangential_on = params_.slip == Slip::no_slip || params_.friction > 0;
   for (int sweep = 0; sweep < std::max(params_.iterations, 1); ++sweep) {
     for (Contact& c : contacts_) {
       c.dvn = 0;
@@ -224,7 +261,7 @@ void Coupler::repulsion(double dt, CouplingStats& stats) {
         c.dvn = dvn;
       }
     }
-    if (!tangential_on) continue;
+    if (!tangential_on()) continue;
     const auto t0 = Clock::now();
     for (const Contact& c : contacts_)
       if (c.active) tangential(c.particle, c.tri, c.b, c.n, c.dvn);
@@ -285,7 +322,7 @@ void Coupler::respond_to_hit(const Pair& pr, double t, double dt) {
   }
   const double w_eff = effective_inverse_mass(p, pr.tri, b);
   if (!(w_eff > 0)) return;  // both sides immovable: left to the fail-safe's accounting
-  // Leave at least separation * h of gap along n at the window's end (x0 + dt v').
+  // Aim at separation * h of gap along n at the window's end (x0 + dt v').
   const double target = (params_.separation * h - start_gap.dot(n)) / dt;
   const double vn = vr.dot(n);
   double dvn = target - vn;
@@ -336,7 +373,6 @@ bool Coupler::ccd_pass(double dt, CouplingStats& stats) {
 void Coupler::failsafe(double dt, CouplingStats& stats) {
   Zones zones(x0_.size());
   std::vector<char> retired(pairs_.size(), 0);
-  std::vector<int> members;
   for (;;) {
     const bool full = pairs_stale_;
     refresh_pairs(dt, stats);
@@ -381,65 +417,28 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
       std::vector<int> pinned;
       for (int i : g)
         if (!(w_[i] > 0)) pinned.push_back(i);
-      const Vec3 before = std::accumulate(g.begin(), g.end(), Vec3(Vec3::Zero()), [&](Vec3 s, int i) {
-        return w_[i] > 0 ? Vec3(s + v_[i] / w_[i]) : s;
-      });
       if (pinned.empty()) {
-        double mass = 0;
-        Vec3 xcm = Vec3::Zero(), momentum = Vec3::Zero();
-        for (int i : g) {
-          const double m = 1.0 / w_[i];
-          mass += m;
-          xcm += m * x0_[i];
-          momentum += m * v_[i];
-        }
-        xcm /= mass;
-        const Vec3 vcm = momentum / mass;
-        Vec3 angular = Vec3::Zero();
-        Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
-        for (int i : g) {
-          const double m = 1.0 / w_[i];
-          const Vec3 r = x0_[i] - xcm;
-          angular += m * r.cross(v_[i]);
-          inertia += m * (r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose());
-        }
-        // Pseudo-inverse: a zone of collinear points has no inertia about its axis.
-        Eigen::SelfAdjointEigenSolver<Eigen::Matrix3d> eig(inertia);
-        const Vec3 ev = eig.eigenvalues();
-        Vec3 inv = Vec3::Zero();
-        for (int k = 0; k < 3; ++k)
-          if (ev[k] > 1e-12 * ev.maxCoeff()) inv[k] = 1.0 / ev[k];
-        const Vec3 omega = eig.eigenvectors() * inv.asDiagonal() * eig.eigenvectors().transpose() * angular;
-        for (int i : g) v_[i] = vcm + omega.cross(x0_[i] - xcm);
+        // Free zone: the rigid motion with the zone's linear and angular momentum.
+        const RigidMotion r = rigid_fit(g, x0_, v_, [&](int i) { return 1.0 / w_[i]; });
+        for (int i : g) v_[i] = r.velocity(x0_[i]);
       } else {
         // Points of zero inverse mass cannot be moved: the zone follows them. A common translation is
         // exact; kinematic points that move differently are followed by their least-squares rigid motion.
+        auto momentum = [&] {
+          Vec3 sum = Vec3::Zero();
+          for (int i : g)
+            if (w_[i] > 0) sum += v_[i] / w_[i];
+          return sum;
+        };
+        const Vec3 before = momentum();
         const Vec3 u = v_[pinned[0]];
         bool common = true;
         for (int i : pinned) common &= v_[i] == u;
-        if (common) {
-          for (int i : g)
-            if (w_[i] > 0) v_[i] = u;
-        } else {
-          Vec3 xk = Vec3::Zero(), vk = Vec3::Zero();
-          for (int i : pinned) xk += x0_[i], vk += v_[i];
-          xk /= pinned.size();
-          vk /= pinned.size();
-          Eigen::Matrix3d inertia = Eigen::Matrix3d::Zero();
-          Vec3 angular = Vec3::Zero();
-          for (int i : pinned) {
-            const Vec3 r = x0_[i] - xk;
-            angular += r.cross(v_[i] - vk);
-            inertia += r.squaredNorm() * Eigen::Matrix3d::Identity() - r * r.transpose();
-          }
-          const Vec3 omega = inertia.completeOrthogonalDecomposition().solve(angular);
-          for (int i : g)
-            if (w_[i] > 0) v_[i] = vk + omega.cross(x0_[i] - xk);
-        }
-        const Vec3 after = std::accumulate(g.begin(), g.end(), Vec3(Vec3::Zero()), [&](Vec3 s, int i) {
-          return w_[i] > 0 ? Vec3(s + v_[i] / w_[i]) : s;
-        });
-        external_impulse_ += after - before;
+        const RigidMotion r = common ? RigidMotion{Vec3::Zero(), u, Vec3::Zero()}
+                                     : rigid_fit(pinned, x0_, v_, [](int) { return 1.0; });
+        for (int i : g)
+          if (w_[i] > 0) v_[i] = r.velocity(x0_[i]);
+        external_impulse_ += momentum() - before;
       }
       for (int i : g)
         if (!still_in_reserved_box(i, dt)) pairs_stale_ = true;
@@ -486,8 +485,6 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
       for (size_t i = 0; i < body.x0.size(); ++i) particles_.push_back(off + static_cast<int>(i));
   }
   v_in_ = v_;
-  is_particle_.assign(x0_.size(), 0);
-  for (int p : particles_) is_particle_[p] = 1;
   changed_in_pass_.assign(x0_.size(), 0);
   pass_ = 0;
 
@@ -501,17 +498,20 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
   stats.seconds.repulsion = since(t0) - stats.seconds.friction;
 
   if (params_.ccd != CcdMode::off) {
+    // Broad phases redone inside the CCD passes and the fail-safe count as broad phase, not twice.
+    double broadphase_before = stats.seconds.broadphase;
     t0 = Clock::now();
     bool hits = true;
     while (hits && stats.ccd_passes < params_.ccd_passes) {
       hits = ccd_pass(dt, stats);
       ++stats.ccd_passes;
     }
-    stats.seconds.ccd = since(t0);
+    stats.seconds.ccd = since(t0) - (stats.seconds.broadphase - broadphase_before);
     if (hits) {
+      broadphase_before = stats.seconds.broadphase;
       t0 = Clock::now();
       failsafe(dt, stats);
-      stats.seconds.failsafe = since(t0);
+      stats.seconds.failsafe = since(t0) - (stats.seconds.broadphase - broadphase_before);
     }
   }
 

@@ -109,6 +109,7 @@ class Coupler {
   bool ccd_hit(const Pair& pair, double dt, double& t) const;
   void respond_to_hit(const Pair& pair, double t, double dt);
   double eta() const { return params_.ccd_tolerance * params_.thickness; }
+  bool tangential_on() const { return params_.slip == Slip::no_slip || params_.friction > 0; }
   void failsafe(double dt, CouplingStats& stats);
   void apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse);
   void tangential(int p, int tri, const Vec3& b, const Vec3& n, double dvn);
@@ -131,9 +132,8 @@ class Coupler {
   std::vector<Pair> pairs_;
   size_t pairs_from_broad_phase_ = 0;
   SpatialHash hash_;
-  bool pairs_stale_ = false;  // a mesh vertex left its reserved box: redo the broad phase
-  std::vector<int> requery_;  // particles that left their reserved boxes
-  std::vector<char> is_particle_;
+  bool pairs_stale_ = false;                     // a mesh vertex left its reserved box: redo the broad phase
+  std::vector<int> requery_;                     // particles that left their reserved boxes
   std::vector<std::pair<int, int>> pair_range_;  // per particle: its pairs in pairs_ from the broad phase
   std::vector<int> changed_in_pass_;             // per point: the last CCD pass that changed its velocity
   int pass_ = 0;                                 // current CCD pass (repulsion counts as pass 0)

@@ -8,6 +8,7 @@
 #include <cmath>
 #include <filesystem>
 #include <iostream>
+#include <random>
 #include <string>
 #include <vector>
 
@@ -215,6 +216,33 @@ TEST(VerifyNoLeaks, counts_each_leaking_particle_once_over_several_bodies) {
   EXPECT_EQ(leaking, expected);
   EXPECT_EQ(static_cast<long>(r.leaking.size()), r.leaks);
   EXPECT_GE(r.pairs_tested, r.leaks);
+}
+
+// Regression: the verifier's floating-point filter once took the plane distance |n . P| / |n| at face
+// value. On a thin triangle (small |n|) its rounding error exceeds a tiny crossing's motion, and the
+// filter cleared particles that pass straight through the face. Each crossing here goes through the
+// interior of a randomly oriented sliver (sine of its sharpest angle about 1e-8) by 1e-12 either side.
+TEST(VerifyNoLeaks, tiny_crossings_of_thin_triangles_are_leaks) {
+  std::mt19937_64 rng(2718);
+  std::uniform_real_distribution<double> u(0.2, 0.8);
+  int missed = 0, total = 0;
+  for (int k = 0; k < 400; ++k) {
+    const Vec3 a = test::random_vec(rng, -1, 1), b = test::random_vec(rng, -1, 1);
+    const Vec3 side = (b - a).cross(test::random_vec(rng, -1, 1)).normalized();
+    const Vec3 c = a + u(rng) * (b - a) + 1e-8 * (b - a).norm() * side;
+    const Vec3 n = (b - a).cross(c - a).normalized();
+    const Vec3 q = a + 0.3 * (b - a) + 0.4 * (c - a);  // inside, up to rounding
+    Body tri;
+    tri.x0 = tri.x1 = {a, b, c};
+    tri.w = {0, 0, 0};
+    tri.tris = {{0, 1, 2}};
+    const Body p = particles({{q + 1e-12 * n, q - 1e-12 * n}});
+    ++total;
+    // Only cases the exact test confirms as crossings count (rounding may put q just off the sliver).
+    if (!exact_point_triangle_touch(p.x0[0], a, b, c, p.x1[0], a, b, c)) continue;
+    missed += verify({p, tri}).leaks == 0;
+  }
+  EXPECT_EQ(missed, 0) << "of " << total << " crossings";
 }
 
 TEST(VerifyNoLeaks, no_leak_when_nothing_crosses_and_order_does_not_matter) {

@@ -48,8 +48,9 @@ bool all_negative(const Poly& c) {
   return std::all_of(c.begin(), c.end(), [](const Int& x) { return x < 0; });
 }
 
-// Scaled Bernstein coefficients of a product of linear vector functions, each given by its values at
-// the interval ends. `term(i, j, ...)` is the multilinear form evaluated at endpoint choices.
+// Scaled Bernstein coefficients of products of linear vector functions, each given by its values at the
+// interval ends: a multilinear form of them is a polynomial whose coefficient k averages the form over
+// the endpoint choices with k ends at t1.
 Poly bernstein_cubic(const IVec* B, const IVec* C, const IVec* P) {
   // [B, C, P] is trilinear: coefficient k averages the C(3,k) endpoint products with k ones; scaled by 3.
   Poly c(4, 0);
@@ -149,6 +150,13 @@ double segment_distance(const Vec3& p, const Vec3& a, const Vec3& b) {
   return (p - (a + s * ab)).norm();
 }
 
+// Permanent of |X|, |Y|, |Z|: bounds the rounding error of the triple product (X x Y) . Z.
+double permanent(const Vec3& X, const Vec3& Y, const Vec3& Z) {
+  const Vec3 x = X.cwiseAbs(), y = Y.cwiseAbs(), z = Z.cwiseAbs();
+  return (x[1] * y[2] + x[2] * y[1]) * z[0] + (x[2] * y[0] + x[0] * y[2]) * z[1] +
+         (x[0] * y[1] + x[1] * y[0]) * z[2];
+}
+
 // The pair cannot touch: the coplanarity cubic keeps one sign with margin, or the start distance exceeds
 // all the relative motion of the window.
 bool float_filter_clears(const Vec3& p0, const Vec3& a0, const Vec3& b0, const Vec3& c0, const Vec3& p1,
@@ -159,9 +167,7 @@ bool float_filter_clears(const Vec3& p0, const Vec3& a0, const Vec3& b0, const V
     for (int j = 0; j < 2; ++j)
       for (int k = 0; k < 2; ++k) {
         coef[i + j + k] += B[i].cross(C[j]).dot(P[k]);
-        const Vec3 x = B[i].cwiseAbs(), y = C[j].cwiseAbs(), z = P[k].cwiseAbs();
-        bound += (x[1] * y[2] + x[2] * y[1]) * z[0] + (x[2] * y[0] + x[0] * y[2]) * z[1] +
-                 (x[0] * y[1] + x[1] * y[0]) * z[2];
+        bound += permanent(B[i], C[j], P[k]);
       }
   // Each coefficient is a sum of at most 3 triple products of inputs carrying one rounding each.
   const double margin = 64 * u * bound;
@@ -170,11 +176,15 @@ bool float_filter_clears(const Vec3& p0, const Vec3& a0, const Vec3& b0, const V
     return true;
   // Distance from the start point to the start triangle's edges, or its plane inside the triangle, is at
   // least the smaller of the edge distances and the plane distance; motion is bounded by endpoint moves.
+  // The plane distance |n . P| / |n| carries the rounding of the triple product, which on a thin
+  // triangle (small |n|) is large next to it: its bound is taken off before dividing.
   const Vec3 n = B[0].cross(C[0]);
   const double nn = n.norm();
   double d = std::min({segment_distance(P[0], Vec3::Zero(), B[0]), segment_distance(P[0], B[0], C[0]),
                        segment_distance(P[0], C[0], Vec3::Zero())});
-  if (nn > 0) d = std::min(d, std::abs(n.dot(P[0])) / nn);
+  if (nn > 0) {
+    d = std::min(d, (std::abs(n.dot(P[0])) - 16 * u * permanent(B[0], C[0], P[0])) / (nn * (1 + 8 * u)));
+  }
   const double reach = (P[1] - P[0]).norm() + std::max((B[1] - B[0]).norm(), (C[1] - C[0]).norm());
   const double scale =
       std::max({P[0].norm(), B[0].norm(), C[0].norm(), P[1].norm(), B[1].norm(), C[1].norm()});
@@ -200,9 +210,9 @@ bool exact_point_triangle_touch(const Vec3& p0, const Vec3& a0, const Vec3& b0, 
     stack.pop_back();
     if (excluded(iv)) continue;
     if (iv.depth >= kMaxDepth) return true;
-    // Children: positions at the midpoint, everything rescaled by 2 so it stays integral.
+    // Child ends scaled by 2 so they stay integral: the parent's ends doubled, or the sum of both ends
+    // (the midpoint).
     Interval left, right;
-    // Child ends scaled by 2: the parent's ends doubled, or the sum of both ends (the midpoint).
     IVec midP, midB, midC;
     for (int a = 0; a < 3; ++a) {
       midP[a] = iv.P[0][a] + iv.P[1][a];

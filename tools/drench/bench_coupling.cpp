@@ -160,11 +160,6 @@ int bench_coupling(const BenchCouplingOptions& o) {
     if (o.frame_every > 0 && (w + 1) % o.frame_every == 0) write_frame((w + 1) / o.frame_every, t + dt);
 
     const CouplingStats& st = r.stats;
-    if (std::getenv("DRENCH_DEBUG"))
-      std::cerr << "w " << w << " ms " << 1e3 * s << " cand " << st.candidate_pairs << " bp "
-                << st.broad_phases << " prox " << st.proximity_pairs << " contacts " << st.contacts
-                << " passes " << st.ccd_passes << " impacts " << st.impacts << " zones " << st.failsafe_zones
-                << " unres " << st.failsafe_unresolved << " mind/h " << st.min_distance / h << "\n";
     phases.broadphase += st.seconds.broadphase, phases.repulsion += st.seconds.repulsion;
     phases.ccd += st.seconds.ccd, phases.friction += st.seconds.friction,
         phases.failsafe += st.seconds.failsafe;

@@ -13,9 +13,10 @@ struct ClosestPoint {
   Feature feature = Feature::face;
 };
 
-// Closest point on triangle (x0, x1, x2) to p over all seven feature regions (Ericson, Real-Time Collision
-// Detection §5.1.5). Needle and zero-area triangles fall back to the closest of the three edges, so the
-// answer is always a point of the closed triangle and its barycentric weights are valid.
+// Closest point on triangle (x0, x1, x2) to p over all seven feature regions. Inside the face (signed
+// sub-triangle areas along the normal all non-negative) it is the projection onto the plane; otherwise the
+// closest of the three edges. Zero-area triangles are their edges. Accurate to about u / sin(sharpest
+// angle) times the scale; the answer is always a point of the closed triangle, with valid weights.
 ClosestPoint closest_point_on_triangle(const Vec3& p, const Vec3& x0, const Vec3& x1, const Vec3& x2);
 
 // Closest point on segment (a, b) to p; returns the parameter s in [0, 1] (a + s (b - a)).

@@ -3,6 +3,7 @@
 #include <drench/participant.hpp>
 
 #include "adapter_support.hpp"
+#include "drench/energy/ledger.hpp"
 #include "drench/scene/mesh_source.hpp"
 #include "solvers/cloth/solver.hpp"
 
@@ -34,9 +35,26 @@ int main(int argc, char** argv) {
       ctx.frames->write_mesh(frame, t, cloth.positions(), mesh.triangles, scalars);
     };
 
+    // The energy ledger: kinetic, gravitational and elastic (membrane + bending) energy after each window,
+    // the mass wetting brings in or takes out with its energy, and the largest edge stretch.
+    const Eigen::Vector3d g = ctx.scene.gravity;
+    const auto edges = drench::energy::mesh_edges(mesh.triangles);
+    std::vector<double> rest(edges.size());
+    for (size_t k = 0; k < edges.size(); ++k) rest[k] = (mesh.vertices[edges[k][0]] - mesh.vertices[edges[k][1]]).norm();
+    drench::energy::Series ledger;
+    double stretch_max = 0, work_in = 0, work_out = 0, dry_mass = 0;
+    for (double m : dry) dry_mass += m;
+    auto sample = [&] {
+      const auto e = drench::energy::point_energy(cloth.positions(), cloth.velocities(), cloth.node_masses(), g);
+      ledger.add(e.kinetic, e.potential, cloth.elastic_energy(), work_in, work_out, dry_mass);
+      ledger.height_min = std::min(ledger.height_min, e.height_min);
+      stretch_max = std::max(stretch_max, drench::energy::stretch_max(cloth.positions(), edges, rest));
+    };
+
     drench::Participant p(spec.name, ctx.uri);
     p.declare(drench::Role::cloth, n, cloth.inverse_masses(), triangles);
     if (ctx.frames) write_frame(0, 0.0);
+    sample();
     long steps = 0, cg_iterations = 0, not_converged = 0, windows = 0;
     int cg_max = 0;
     double residual_max = 0, solver_seconds = 0;
@@ -47,7 +65,13 @@ int main(int argc, char** argv) {
       const drench::cloth::WindowReport r =
           drench::adapter::coupled_window(p, s, cloth.positions(), cloth.velocities(), solver_seconds,
                                           [&] { return cloth.advance(w->dt, spec.substeps); });
-      for (const drench::MassChange& c : p.mass_changes()) cloth.set_node_mass(static_cast<int>(c.index), c.mass);
+      for (const drench::MassChange& c : p.mass_changes()) {
+        const int i = static_cast<int>(c.index);
+        const double dm = c.mass - cloth.node_masses()[i];
+        (dm > 0 ? work_in : work_out) += drench::energy::mechanical(cloth.positions()[i], cloth.velocities()[i], std::abs(dm), g);
+        cloth.set_node_mass(i, c.mass);
+      }
+      sample();
       steps += r.steps;
       cg_iterations += r.cg_iterations;
       cg_max = std::max(cg_max, r.cg_iterations_max);
@@ -67,6 +91,8 @@ int main(int argc, char** argv) {
     ctx.summary["steps_not_converged"] = not_converged;
     ctx.summary["vertices"] = n;
     ctx.summary["triangles"] = mesh.triangles.size();
+    ctx.summary["energy"] = ledger.to_json();
+    ctx.summary["stretch_max"] = stretch_max;
     if (ctx.scene.wetting) {
       double absorbed = 0;
       for (size_t i = 0; i < n; ++i) absorbed += cloth.node_masses()[i] - dry[i];

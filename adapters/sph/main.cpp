@@ -2,7 +2,11 @@
 // solver's sub-steps to the candidate x1, then the coupler's corrections applied in place.
 #include <drench/participant.hpp>
 
+#include <cmath>
+#include <limits>
+
 #include "adapter_support.hpp"
+#include "drench/energy/ledger.hpp"
 #include "solvers/sph/solver.hpp"
 
 int main(int argc, char** argv) {
@@ -19,6 +23,30 @@ int main(int argc, char** argv) {
       sph.add_jet({j.center, j.direction, j.radius, j.speed, j.start, j.end});
     if (std::isfinite(spec.kill_below)) sph.set_kill_below(spec.kill_below);
     if (spec.container) sph.set_container({spec.container->lo, spec.container->hi});
+
+    // The energy ledger: what the fluid holds after each window, what emitters brought in and what the kill
+    // plane and absorption took out, and every particle's speed against its energy bound.
+    const Eigen::Vector3d g = ctx.scene.gravity;
+    drench::energy::Series ledger;
+    // v_in: the largest speed a block, an emitter or a moving mesh gives; y_top: the highest point fluid
+    // starts from (the block particles, the emitters' discs).
+    double v_in = 0, y_top = -std::numeric_limits<double>::infinity();
+    for (const auto& b : spec.blocks) v_in = std::max(v_in, b.velocity.norm());
+    for (const auto& j : spec.emitters) {
+      v_in = std::max(v_in, j.speed);
+      const double c = g.norm() > 0 ? std::abs(j.direction.normalized().dot(g.normalized())) : 1.0;
+      y_top = std::max(y_top, drench::energy::height(j.center, g) + j.radius * std::sqrt(std::max(1.0 - c * c, 0.0)));
+    }
+    for (const auto& q : ctx.scene.participants) v_in = std::max(v_in, q.motion_velocity.norm());
+    for (const Eigen::Vector3d& x : sph.positions()) y_top = std::max(y_top, drench::energy::height(x, g));
+    drench::energy::SpeedBound speed_bound(v_in, y_top, g);
+    double work_in = 0, work_out = 0;
+    auto fluid_energy = [&] { return drench::energy::point_energy(sph.positions(), sph.velocities(), sph.masses(), g); };
+    auto sample = [&](const drench::energy::PointEnergy& e, double mass_in) {
+      ledger.add(e.kinetic, e.potential, 0.0, work_in, work_out, mass_in);
+      ledger.height_min = std::min(ledger.height_min, e.height_min);
+      speed_bound.add(sph.positions(), sph.velocities());
+    };
 
     auto total_mass = [&] {
       double m = 0;
@@ -40,17 +68,24 @@ int main(int argc, char** argv) {
     for (size_t i = 0; i < sph.size(); ++i) inv_mass[i] = 1.0 / sph.masses()[i];
     p.declare(drench::Role::fluid, sph.size(), inv_mass);
     if (ctx.frames) write_frame(0, 0.0);
+    sample(fluid_energy(), mass_initial);
     long substeps = 0, iterations = 0, not_converged = 0, windows = 0;
     size_t particles_max = 0;
     double density_error_max = 0, density_error_sum = 0, solver_seconds = 0;
     while (auto w = p.next_window()) {
       const double before = total_mass();
-      double killed = 0;
+      const drench::energy::PointEnergy e_before = fluid_energy();
+      double killed = 0, killed_energy = 0;
       for (size_t i = 0; i < sph.size(); ++i)
-        if (sph.positions()[i].y() < spec.kill_below) killed += sph.masses()[i];  // begin_window's kill plane
+        if (sph.positions()[i].y() < spec.kill_below) {  // begin_window's kill plane
+          killed += sph.masses()[i];
+          killed_energy += drench::energy::mechanical(sph.positions()[i], sph.velocities()[i], sph.masses()[i], g);
+        }
       sph.begin_window(w->t, w->dt);
       mass_killed += killed;
       mass_emitted += total_mass() - before + killed;
+      work_out += killed_energy;
+      work_in += fluid_energy().total() - e_before.total() + killed_energy;  // the emitters' layers
       const size_t n = sph.size();
       drench::State s = p.state(n);
       for (size_t i = 0; i < n; ++i) s.inv_mass[i] = 1.0 / sph.masses()[i];
@@ -59,7 +94,9 @@ int main(int argc, char** argv) {
       // Wetting: particles that gave mass to the cloth get their new mass; fully absorbed ones go; drips come.
       absorbed.clear();
       for (const drench::MassChange& c : p.mass_changes()) {
-        mass_absorbed += sph.masses()[c.index] - c.mass;
+        const double dm = sph.masses()[c.index] - c.mass;
+        mass_absorbed += dm;
+        work_out += drench::energy::mechanical(sph.positions()[c.index], sph.velocities()[c.index], dm, g);
         if (c.mass == 0) absorbed.push_back(c.index);
         sph.masses()[c.index] = c.mass;
       }
@@ -67,7 +104,9 @@ int main(int argc, char** argv) {
       for (const drench::Emission& e : p.emitted()) {  // drips from a wet cloth
         sph.add_particle({e.position[0], e.position[1], e.position[2]}, {e.velocity[0], e.velocity[1], e.velocity[2]}, e.mass);
         mass_absorbed -= e.mass;
+        work_in += drench::energy::mechanical(sph.positions().back(), sph.velocities().back(), e.mass, g);
       }
+      sample(fluid_energy(), mass_initial + mass_emitted);
       substeps += r.substeps;
       iterations += r.iterations;
       not_converged += r.converged ? 0 : 1;
@@ -90,5 +129,7 @@ int main(int argc, char** argv) {
     ctx.summary["particle_mass"] = sph.particle_mass();
     ctx.summary["mass"] = {{"initial", mass_initial}, {"emitted", mass_emitted}, {"killed", mass_killed},
                            {"absorbed", mass_absorbed}, {"final", total_mass()}};
+    ctx.summary["energy"] = ledger.to_json();
+    ctx.summary["speed_bound"] = speed_bound.json();
   });
 }

@@ -5,6 +5,7 @@ file(GLOB DRENCH_CORE_SOURCES CONFIGURE_DEPENDS
   ${CMAKE_CURRENT_SOURCE_DIR}/io/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/surface/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/wetting/*.cpp
+  ${CMAKE_CURRENT_SOURCE_DIR}/energy/*.cpp
   ${CMAKE_CURRENT_SOURCE_DIR}/scene/*.cpp)
 add_library(drench_core ${DRENCH_CORE_SOURCES})
 target_include_directories(drench_core PUBLIC ${PROJECT_SOURCE_DIR}/src)

@@ -1079,3 +1079,86 @@ TEST(CouplerContacts, reported_with_local_indices_only_when_asked) {
 
 }  // namespace
 }  // namespace drench
+
+namespace drench {
+namespace {
+
+// ---------------------------------------------------------------------------------------------------------
+// The CCD response is an inelastic stop that keeps the pair's start gap (Bridson et al. 2002), not a move
+// onto one plane: fluid layers that reach a static mesh in one large window must not be stacked.
+
+TEST(CouplerCcdResponse, hit_keeps_the_start_gap_against_a_static_mesh) {
+  // A particle 3 h above a static sheet, moving 10 h down in one window: the CCD stops it where it was.
+  const Body sheet = grid(2, 2, 0.01, Vec3(-0.01, -0.01, 0), 0.0);
+  const Vec3 x0(0.0013, 0.0021, 3 * kH);
+  Scene s = {sheet, particle(x0, x0 + Vec3(0, 0, -10 * kH))};
+  Coupler c(params());
+  const Window w = run_window(c, s);
+  EXPECT_EQ(w.leaks.leaks, 0);
+  EXPECT_GE(w.result.stats.impacts, 1);
+  EXPECT_NEAR(w.end[1].x1[0].z(), 3 * kH, 1e-12);                   // the start gap, not separation * h
+  EXPECT_NEAR(w.v[1][0].z(), 0.0, 1e-9);                             // the approach stopped, nothing more
+  // Positive control: a particle that starts inside separation * h is opened to it.
+  Scene close = {sheet, particle(Vec3(0.0013, 0.0021, 0.05 * kH), Vec3(0.0013, 0.0021, -10 * kH))};
+  const Window wc = run_window(c, close);
+  EXPECT_EQ(wc.leaks.leaks, 0);
+  EXPECT_GE(wc.end[1].x1[0].z(), c.params().separation * kH * (1 - 1e-9));
+}
+
+TEST(CouplerCcdResponse, layers_of_fluid_hitting_in_one_window_are_not_stacked) {
+  // Three particles one spacing (5 mm) apart in a column, falling 20 mm in one window onto a static sheet
+  // 1.5 mm below the lowest: each CCD stop keeps its own gap, so the column keeps its spacing.
+  const Body sheet = grid(2, 2, 0.02, Vec3(-0.02, -0.02, 0), 0.0);
+  std::vector<Vec3> x0, x1;
+  for (int k = 0; k < 3; ++k) {
+    x0.push_back(Vec3(0.0013, 0.0021, 1.5 * kH + 0.005 * k));
+    x1.push_back(x0.back() + Vec3(0, 0, -0.02));
+  }
+  Scene s = {sheet, particles(x0, x1)};
+  Coupler c(params());
+  const Window w = run_window(c, s);
+  EXPECT_EQ(w.leaks.leaks, 0);
+  double least = INFINITY;
+  for (int a = 0; a < 3; ++a)
+    for (int b = a + 1; b < 3; ++b) least = std::min(least, (w.end[1].x1[a] - w.end[1].x1[b]).norm());
+  EXPECT_NEAR(least, 0.005, 1e-9);
+  for (int k = 0; k < 3; ++k) EXPECT_GT(w.end[1].x1[k].z(), 0.0);
+}
+
+TEST(CouplerEnergy, contact_never_adds_kinetic_energy_against_a_static_mesh) {
+  // Random particles through a static crumpled sheet: the corrections may only take kinetic energy out.
+  for (uint64_t seed : {21u, 22u, 23u}) {
+    const Scene s = random_scene(seed, false, 1000);
+    Coupler c(params());
+    const Window w = run_window(c, s);
+    double before = 0, after = 0;
+    for (size_t i = 0; i < s[0].x0.size(); ++i) {  // body 0: the particles
+      const Vec3 v = (s[0].x1[i] - s[0].x0[i]) / kDt;
+      before += 0.5 / s[0].w[i] * v.squaredNorm();
+      after += 0.5 / s[0].w[i] * w.v[0][i].squaredNorm();
+    }
+    EXPECT_GT(w.result.stats.impacts, 10) << "seed " << seed << ": the case must hit";
+    EXPECT_LE(after, before * (1 + 1e-12)) << "seed " << seed;
+    EXPECT_EQ(w.result.stats.kinematic_work, 0.0) << "a static mesh does no work";
+  }
+}
+
+TEST(CouplerEnergy, a_moving_plate_does_the_work_it_reports) {
+  // A kinematic sheet moving up at V into a particle at rest, 2 h above it: the inelastic stop gives the
+  // particle the plate's normal velocity; the plate did work I V = m V^2 (half of it is the collision's loss).
+  const double V = 2.0, m = 1.0 / kWp;
+  Body plate = grid(2, 2, 0.01, Vec3(-0.01, -0.01, 0), 0.0);
+  plate.set_velocity(Vec3(0, 0, V));
+  const Vec3 x0(0.0013, 0.0021, 2 * kH);
+  Scene s = {plate, particle(x0, x0)};
+  Coupler c(params());
+  const Window w = run_window(c, s);
+  EXPECT_EQ(w.leaks.leaks, 0);
+  const double vz = w.v[1][0].z();
+  EXPECT_NEAR(vz, V, 1e-9);
+  EXPECT_NEAR(w.result.stats.kinematic_work, m * V * vz, 1e-12);
+  EXPECT_LE(0.5 * m * w.v[1][0].squaredNorm(), w.result.stats.kinematic_work);
+}
+
+}  // namespace
+}  // namespace drench

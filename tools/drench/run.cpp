@@ -19,6 +19,7 @@
 #include <sstream>
 #include <thread>
 
+#include "drench/energy/ledger.hpp"
 #include "drench/geometry/triangle_triangle.hpp"
 #include "drench/io/frames.hpp"
 #include "drench/io/obj.hpp"
@@ -181,6 +182,33 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
           {"seconds_total", since(start)}};
 }
 
+// The energy ledger of the whole run (DESIGN §1 "Energy"): every process's series added up, the moving
+// meshes' work from the coupler, the fluids' speed against their energy bound, the cloths' stretch.
+nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum) {
+  std::vector<energy::Series> parts;
+  energy::Series meshes;
+  if (sum.contains("kinematic_work")) meshes.work_in = sum["kinematic_work"].get<std::vector<double>>();
+  parts.push_back(meshes);
+  nlohmann::json speed_max, speed_p99, stretch;
+  auto larger = [](nlohmann::json& a, const nlohmann::json& b) {
+    if (b.is_number() && (!a.is_number() || b.get<double>() > a.get<double>())) a = b;
+  };
+  for (const auto& p : s.participants) {
+    const nlohmann::json& j = sum["solvers"][p.name];
+    if (j.contains("energy")) parts.push_back(energy::Series::from_json(j["energy"]));
+    if (j.contains("speed_bound")) {
+      larger(speed_max, j["speed_bound"].value("max", nlohmann::json()));
+      larger(speed_p99, j["speed_bound"].value("p99", nlohmann::json()));
+    }
+    if (j.contains("stretch_max")) larger(stretch, j["stretch_max"]);
+  }
+  nlohmann::json e = energy::combine_ledger(parts, s.gravity);
+  e["speed_bound_ratio_max"] = speed_max;
+  e["speed_bound_ratio_p99"] = speed_p99;
+  e["cloth_stretch_max"] = stretch;
+  return e;
+}
+
 }  // namespace
 
 int run_scene(const RunOptions& o) {
@@ -320,6 +348,7 @@ int run_scene(const RunOptions& o) {
     if (j.is_object()) j.erase("exit_code");
     sum["solvers"][p.name] = j.is_object() ? j : nlohmann::json::object();
   }
+  sum["energy"] = energy_summary(s, sum);
   if (s.wetting) {
     // The fluid's books across processes: what the fluid solvers started with and emitted must be in their
     // particles now, behind their kill planes, or in the cloths' node masses (as the cloth solvers see them).
@@ -354,7 +383,11 @@ int run_scene(const RunOptions& o) {
               << "  min distance / h: " << sum["min_distance_over_thickness"] << "\n"
               << "  coupling ms per window: median " << sum["coupling"]["ms_per_window_median"] << ", p99 "
               << sum["coupling"]["ms_per_window_p99"] << "\n"
-              << "  particles max: " << sum["particles_max"] << ", cloth triangles: " << sum["cloth_triangles"] << "\n";
+              << "  particles max: " << sum["particles_max"] << ", cloth triangles: " << sum["cloth_triangles"] << "\n"
+              << "  energy: speed / bound max " << sum["energy"]["speed_bound_ratio_max"] << " (p99 "
+              << sum["energy"]["speed_bound_ratio_p99"] << "), cloth stretch max " << sum["energy"]["cloth_stretch_max"]
+              << ", excess " << sum["energy"]["excess_max"] << " J (" << sum["energy"]["excess_relative_max"]
+              << " of what came in)\n";
     if (s.wetting)
       std::cout << "  wetting: absorbed " << sum["wetting"]["absorbed_mass"] << " kg, saturation max "
                 << sum["wetting"]["saturation_max"] << ", mass error " << sum["wetting"]["mass_error"] << "\n";

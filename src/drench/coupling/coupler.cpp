@@ -103,11 +103,16 @@ void Coupler::apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse) 
   // The particle gets +I, the triangle point -I, spread over its nodes by barycentric weight: node i
   // changes velocity by -b_i w_i I, so the triangle's momentum changes by exactly -I (sum b_i = 1).
   const Tri& t = tris_[tri];
+  // Points of inverse mass 0 that move (a moving mesh) do work on the others: force times their velocity.
   v_[p] += w_[p] * impulse;
   Vec3 free_share = w_[p] > 0 ? impulse : Vec3::Zero();
+  if (!(w_[p] > 0)) kinematic_work_ -= impulse.dot(v_[p]);
   for (int i = 0; i < 3; ++i) {
     v_[t[i]] -= (b[i] * w_[t[i]]) * impulse;
-    if (w_[t[i]] > 0) free_share -= b[i] * impulse;
+    if (w_[t[i]] > 0)
+      free_share -= b[i] * impulse;
+    else
+      kinematic_work_ += b[i] * impulse.dot(v_[t[i]]);
   }
   external_impulse_ += free_share;  // momentum that points of zero inverse mass put in
   changed_in_pass_[p] = pass_;
@@ -322,8 +327,11 @@ void Coupler::respond_to_hit(const Pair& pr, double t, double dt) {
   }
   const double w_eff = effective_inverse_mass(p, pr.tri, b);
   if (!(w_eff > 0)) return;  // both sides immovable: left to the fail-safe's accounting
-  // Aim at separation * h of gap along n at the window's end (x0 + dt v').
-  const double target = (params_.separation * h - start_gap.dot(n)) / dt;
+  // An inelastic stop (eq. 2; Bridson et al. 2002): the relative normal velocity becomes 0 for the whole
+  // window, so the pair ends with its start gap along n. Only a pair that started closer than
+  // separation * h is opened to it. Aiming every hit at one gap instead stacked the fluid's layers onto one
+  // plane at large steps, which the fluid then turned into velocity.
+  const double target = std::max(params_.separation * h - start_gap.dot(n), 0.0) / dt;
   const double vn = vr.dot(n);
   double dvn = target - vn;
   if (!(dvn > 0)) dvn = params_.separation * h / dt;  // grazing hit: push apart a little
@@ -453,7 +461,13 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
                                      : rigid_fit(pinned, x0_, v_, [](int) { return 1.0; });
         for (int i : g)
           if (w_[i] > 0) v_[i] = r.velocity(x0_[i]);
-        external_impulse_ += momentum() - before;
+        const Vec3 given = momentum() - before;
+        external_impulse_ += given;
+        // The work of the zone's kinematic points: exact for a common translation, with their mean velocity
+        // otherwise.
+        Vec3 u_mean = Vec3::Zero();
+        for (int i : pinned) u_mean += v_[i];
+        kinematic_work_ += given.dot(u_mean / static_cast<double>(pinned.size()));
       }
       for (int i : g) {
         reprojected_in[i] = iteration;
@@ -472,6 +486,7 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
   CouplingStats& stats = result.stats;
   current_dt_ = dt;
   external_impulse_ = Vec3::Zero();
+  kinematic_work_ = 0;
 
   auto t0 = Clock::now();
   x0_.clear(), v_.clear(), w_.clear(), body_of_.clear(), offset_.clear(), tris_.clear(), particles_.clear();
@@ -541,6 +556,7 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
     dp += d;
     dp_abs += d.norm();
   }
+  stats.kinematic_work = kinematic_work_;
   stats.momentum_error = dp_abs > 0 ? (dp - external_impulse_).norm() / dp_abs : 0.0;
   stats.min_distance = std::numeric_limits<double>::infinity();
   for (const Contact& c : contacts_) {

@@ -27,9 +27,10 @@ struct CouplingParams {
   int iterations = 4;           // Gauss-Seidel sweeps of the repulsion impulses
   int ccd_passes = 8;           // CCD passes before the fail-safe takes over
   double ccd_tolerance = 0.01;  // CCD reports a point closer than this * h to a triangle as a hit
-  // A CCD impulse aims at this * h of gap at the window's end: exactly so against a kinematic triangle;
-  // a free triangle tilts under the impulse and may end closer, but never within ccd_tolerance * h (the
-  // CCD passes go on until no pair comes that close).
+  // A CCD hit is an inelastic stop that keeps the pair's start gap; a pair that started closer than
+  // this * h is opened to this * h at the window's end (exactly so against a kinematic triangle; a free
+  // triangle tilts under the impulse and may end closer, but never within ccd_tolerance * h: the CCD passes
+  // go on until no pair comes that close).
   double separation = 0.1;
   double spring_cap = 0.1;  // Bridson's cap: one window's elastic impulse opens at most this * overlap
   bool report_contacts = false;  // fill CouplingResult::contacts (wetting needs them); off costs nothing
@@ -63,6 +64,7 @@ struct CouplingStats {
   double tangential_before = 0;  // sum over contacts of |relative tangential velocity| before correction
   double tangential_after = 0;   // ... after correction
   double min_distance = 0;       // min distance over contacts at the window's end (inf when none)
+  double kinematic_work = 0;     // J: work that moving points of inverse mass 0 (moving meshes) did on the rest
 };
 
 // Corrected velocity of one touched point.
@@ -149,6 +151,7 @@ class Coupler {
   std::vector<int> changed_in_pass_;             // per point: the last CCD pass that changed its velocity
   int pass_ = 0;                                 // current CCD pass (repulsion counts as pass 0)
   Vec3 external_impulse_ = Vec3::Zero();
+  double kinematic_work_ = 0;
   double current_dt_ = 0;
   std::vector<Contact> contacts_;
 };

@@ -30,6 +30,7 @@ void RunStats::add(const CouplingResult& r, double seconds, long leaks) {
   min_distance_ = std::min(min_distance_, st.min_distance);
   tangential_before_ += st.tangential_before;
   tangential_after_ += st.tangential_after;
+  kinematic_work_.push_back(kinematic_work_.back() + st.kinematic_work);
 }
 
 double RunStats::percentile_ms(double q) const {
@@ -61,6 +62,7 @@ nlohmann::json RunStats::json(double thickness) const {
         {"impacts", impacts_},
         {"failsafe_zones", zones_},
         {"failsafe_unresolved", unresolved_}}},
+      {"kinematic_work", kinematic_work_},
   };
 }
 

@@ -21,11 +21,13 @@ class RunStats {
   long windows() const { return static_cast<long>(window_ms_.size()); }
   double percentile_ms(double q) const;  // of the per-window coupling time
   // The summary keys the coupling owns: leaks, min_distance_over_thickness, momentum_error,
-  // noslip_residual, and "coupling": {...}.
+  // noslip_residual, "coupling": {...}, and "kinematic_work": the cumulative work of moving meshes (J) before
+  // the first window and after each (the coupler's part of the energy ledger).
   nlohmann::json json(double thickness) const;
 
  private:
   std::vector<double> window_ms_;
+  std::vector<double> kinematic_work_ = {0.0};
   PhaseSeconds phases_;
   double seconds_ = 0, momentum_error_ = 0, min_distance_ = INFINITY, tangential_before_ = 0, tangential_after_ = 0;
   long leaks_ = 0, candidates_ = 0, ccd_pairs_ = 0, impacts_ = 0, zones_ = 0, unresolved_ = 0, contacts_ = 0;

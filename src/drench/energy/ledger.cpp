@@ -1,0 +1,164 @@
+#include "drench/energy/ledger.hpp"
+
+#include <algorithm>
+#include <cmath>
+
+namespace drench::energy {
+
+double height(const Vec3& x, const Vec3& g) {
+  const double gn = g.norm();
+  return gn > 0 ? -g.dot(x) / gn : 0.0;
+}
+
+double mechanical(const Vec3& x, const Vec3& v, double m, const Vec3& g) {
+  return 0.5 * m * v.squaredNorm() + m * g.norm() * height(x, g);
+}
+
+PointEnergy point_energy(std::span<const Vec3> x, std::span<const Vec3> v, std::span<const double> m,
+                         const Vec3& g) {
+  PointEnergy e;
+  const double gn = g.norm();
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double h = height(x[i], g);
+    e.kinetic += 0.5 * m[i] * v[i].squaredNorm();
+    e.potential += m[i] * gn * h;
+    e.mass += m[i];
+    e.height_min = std::min(e.height_min, h);
+  }
+  return e;
+}
+
+double SpeedBound::bound(const Vec3& x) const {
+  const double drop = std::max(y_top_ - height(x, g_), 0.0);
+  return std::sqrt(v_in_ * v_in_ + 2.0 * g_.norm() * drop);
+}
+
+double SpeedBound::ratio(const Vec3& x, const Vec3& v) const {
+  const double b = bound(x), s = v.norm();
+  if (b > 0) return s / b;
+  return s > 0 ? std::numeric_limits<double>::infinity() : 0.0;
+}
+
+void SpeedBound::add(std::span<const Vec3> x, std::span<const Vec3> v) {
+  for (size_t i = 0; i < x.size(); ++i) {
+    const double r = ratio(x[i], v[i]);
+    max_ = std::max(max_, r);
+    const double bin = std::floor(r / kWidth);
+    ++bins_[bin < kBins ? static_cast<size_t>(bin) : kBins];
+  }
+  samples_ += static_cast<long>(x.size());
+}
+
+double SpeedBound::quantile(double q) const {
+  if (samples_ == 0) return std::numeric_limits<double>::quiet_NaN();
+  // The smallest bin edge below which at least q of the samples lie.
+  const double want = q * static_cast<double>(samples_);
+  long below = 0;
+  for (int b = 0; b <= kBins; ++b) {
+    below += bins_[b];
+    if (static_cast<double>(below) >= want) return std::min((b + 1) * kWidth, max_);
+  }
+  return max_;
+}
+
+nlohmann::json SpeedBound::json() const {
+  auto figure = [&](double x) { return samples_ > 0 && std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
+  return {{"max", figure(max_)},       {"p99", figure(quantile(0.99))}, {"p90", figure(quantile(0.9))},
+          {"v_in", v_in_},             {"y_top", figure(y_top_)},       {"samples", samples_}};
+}
+
+std::vector<std::array<int, 2>> mesh_edges(std::span<const Tri> triangles) {
+  std::vector<std::array<int, 2>> e;
+  e.reserve(3 * triangles.size());
+  for (const Tri& t : triangles)
+    for (int k = 0; k < 3; ++k) {
+      const int a = t[k], b = t[(k + 1) % 3];
+      e.push_back({std::min(a, b), std::max(a, b)});
+    }
+  std::sort(e.begin(), e.end());
+  e.erase(std::unique(e.begin(), e.end()), e.end());
+  return e;
+}
+
+double stretch_max(std::span<const Vec3> x, std::span<const std::array<int, 2>> edges, std::span<const double> rest) {
+  double s = 0;
+  for (size_t k = 0; k < edges.size(); ++k) s = std::max(s, (x[edges[k][0]] - x[edges[k][1]]).norm() / rest[k]);
+  return s;
+}
+
+namespace {
+std::vector<double> doubles(const nlohmann::json& j, const char* key) {
+  if (!j.is_object() || !j.contains(key) || !j[key].is_array()) return {};
+  std::vector<double> v;
+  for (const auto& x : j[key]) v.push_back(x.is_number() ? x.get<double>() : 0.0);
+  return v;
+}
+double at(const std::vector<double>& s, size_t k) { return k < s.size() ? s[k] : (s.empty() ? 0.0 : s.back()); }
+}  // namespace
+
+Series Series::from_json(const nlohmann::json& j) {
+  Series s;
+  s.kinetic = doubles(j, "kinetic");
+  s.potential = doubles(j, "potential");
+  s.elastic = doubles(j, "elastic");
+  s.work_in = doubles(j, "work_in");
+  s.work_out = doubles(j, "work_out");
+  s.mass_in = doubles(j, "mass_in");
+  if (j.is_object() && j.contains("height_min") && j["height_min"].is_number()) s.height_min = j["height_min"];
+  return s;
+}
+
+nlohmann::json Series::to_json() const {
+  nlohmann::json j = {{"kinetic", kinetic}, {"potential", potential}, {"elastic", elastic},
+                      {"work_in", work_in}, {"work_out", work_out},   {"mass_in", mass_in}};
+  j["height_min"] = std::isfinite(height_min) ? nlohmann::json(height_min) : nlohmann::json();
+  return j;
+}
+
+void Series::add(double k, double p, double e, double in, double out, double m) {
+  kinetic.push_back(k), potential.push_back(p), elastic.push_back(e);
+  work_in.push_back(in), work_out.push_back(out), mass_in.push_back(m);
+}
+
+nlohmann::json combine_ledger(std::span<const Series> parts, const Vec3& g) {
+  size_t n = 0;
+  bool any = false;
+  double y_min = std::numeric_limits<double>::infinity();
+  for (const Series& s : parts) {
+    const size_t len = std::max({s.kinetic.size(), s.potential.size(), s.elastic.size(), s.work_in.size()});
+    if (len == 0) continue;
+    n = any ? std::min(n, len) : len;
+    any = true;
+    y_min = std::min(y_min, s.height_min);
+  }
+  if (!std::isfinite(y_min)) y_min = 0;
+  nlohmann::json out = {{"kinetic", nullptr}, {"potential", nullptr}, {"elastic", nullptr}, {"work_in", nullptr},
+                        {"excess_max", nullptr}, {"excess_relative_max", nullptr}, {"samples", n}};
+  if (n == 0) return out;
+  auto sum = [&](size_t k, auto member) {
+    double t = 0;
+    for (const Series& s : parts) t += at(s.*member, k);
+    return t;
+  };
+  auto total = [&](size_t k) { return sum(k, &Series::kinetic) + sum(k, &Series::potential) + sum(k, &Series::elastic); };
+  const double total0 = total(0), gn = g.norm();
+  double excess_max = n > 1 ? -std::numeric_limits<double>::infinity() : 0.0, relative_max = -std::numeric_limits<double>::infinity();
+  for (size_t k = 1; k < n; ++k) {
+    const double in = sum(k, &Series::work_in) - sum(0, &Series::work_in);
+    const double excess = total(k) - total0 - in + (sum(k, &Series::work_out) - sum(0, &Series::work_out));
+    excess_max = std::max(excess_max, excess);
+    // What came in up to sample k, measured above the lowest height any mass reached.
+    const double came_in = total0 + in - gn * y_min * sum(k, &Series::mass_in);
+    if (came_in > 0) relative_max = std::max(relative_max, excess / came_in);
+  }
+  const size_t last = n - 1;
+  out["kinetic"] = sum(last, &Series::kinetic);
+  out["potential"] = sum(last, &Series::potential);
+  out["elastic"] = sum(last, &Series::elastic);
+  out["work_in"] = sum(last, &Series::work_in) - sum(0, &Series::work_in);
+  out["excess_max"] = excess_max;
+  if (std::isfinite(relative_max)) out["excess_relative_max"] = relative_max;
+  return out;
+}
+
+}  // namespace drench::energy

@@ -31,17 +31,22 @@ TEST(SpeedBound, free_fall_from_the_top_is_exactly_at_the_bound) {
   EXPECT_DOUBLE_EQ(SpeedBound(4.0, 0, Vec3::Zero()).bound(Vec3(0, -5, 0)), 4.0);
 }
 
-TEST(SpeedBound, percentiles_of_a_known_distribution) {
-  // Ratios 0.001, 0.002, ..., 1.000 (bound 1 m/s in zero gravity).
+TEST(SpeedBound, p99_is_the_largest_percentile_of_one_sample) {
+  // One sample of ratios 0.001, 0.002, ..., 1.000 (bound 1 m/s in zero gravity): 99 % are at most 0.990.
   SpeedBound b(1.0, 0, Vec3::Zero());
   std::vector<Vec3> x, v;
-  for (int i = 1; i <= 1000; ++i) x.push_back(Vec3::Zero()), v.push_back(Vec3(0.001 * i - 1e-7, 0, 0));
+  for (int i = 1; i <= 1000; ++i) x.push_back(Vec3::Zero()), v.push_back(Vec3(0.001 * i, 0, 0));
   b.add(x, v);
-  EXPECT_NEAR(b.quantile(0.99), 0.990, 1.01e-3);
-  EXPECT_NEAR(b.quantile(0.5), 0.500, 1.01e-3);
-  EXPECT_NEAR(b.max(), 1.0, 1e-6);
-  EXPECT_EQ(b.samples(), 1000);
-  EXPECT_TRUE(std::isnan(SpeedBound(1, 0, kG).quantile(0.99)));
+  EXPECT_NEAR(b.p99(), 0.990, 1e-12);
+  EXPECT_NEAR(b.max(), 1.0, 1e-12);
+  // A calmer second sample does not lower it; a faster one raises it.
+  b.add(std::vector<Vec3>(10, Vec3::Zero()), std::vector<Vec3>(10, Vec3(0.1, 0, 0)));
+  EXPECT_NEAR(b.p99(), 0.990, 1e-12);
+  b.add(std::vector<Vec3>(10, Vec3::Zero()), std::vector<Vec3>(10, Vec3(1.5, 0, 0)));
+  EXPECT_NEAR(b.p99(), 1.5, 1e-12);
+  EXPECT_NEAR(b.max(), 1.5, 1e-12);
+  EXPECT_EQ(b.samples(), 3);
+  EXPECT_TRUE(std::isnan(SpeedBound(1, 0, kG).p99()));
   EXPECT_TRUE(SpeedBound(1, 0, kG).json()["p99"].is_null());
 }
 

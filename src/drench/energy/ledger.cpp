@@ -40,31 +40,22 @@ double SpeedBound::ratio(const Vec3& x, const Vec3& v) const {
 }
 
 void SpeedBound::add(std::span<const Vec3> x, std::span<const Vec3> v) {
-  for (size_t i = 0; i < x.size(); ++i) {
-    const double r = ratio(x[i], v[i]);
-    max_ = std::max(max_, r);
-    const double bin = std::floor(r / kWidth);
-    ++bins_[bin < kBins ? static_cast<size_t>(bin) : kBins];
-  }
-  samples_ += static_cast<long>(x.size());
-}
-
-double SpeedBound::quantile(double q) const {
-  if (samples_ == 0) return std::numeric_limits<double>::quiet_NaN();
-  // The smallest bin edge below which at least q of the samples lie.
-  const double want = q * static_cast<double>(samples_);
-  long below = 0;
-  for (int b = 0; b <= kBins; ++b) {
-    below += bins_[b];
-    if (static_cast<double>(below) >= want) return std::min((b + 1) * kWidth, max_);
-  }
-  return max_;
+  if (x.empty()) return;
+  scratch_.resize(x.size());
+  for (size_t i = 0; i < x.size(); ++i) scratch_[i] = ratio(x[i], v[i]);
+  // The 99th percentile: the smallest ratio that at least 99 % of the particles do not exceed.
+  const size_t k = static_cast<size_t>(std::ceil(0.99 * static_cast<double>(x.size()))) - 1;
+  std::nth_element(scratch_.begin(), scratch_.begin() + static_cast<std::ptrdiff_t>(k), scratch_.end());
+  const double p = scratch_[k];
+  p99_ = std::isnan(p99_) ? p : std::max(p99_, p);
+  max_ = std::max(max_, *std::max_element(scratch_.begin() + static_cast<std::ptrdiff_t>(k), scratch_.end()));
+  ++samples_;
 }
 
 nlohmann::json SpeedBound::json() const {
   auto figure = [&](double x) { return samples_ > 0 && std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
-  return {{"max", figure(max_)},       {"p99", figure(quantile(0.99))}, {"p90", figure(quantile(0.9))},
-          {"v_in", v_in_},             {"y_top", figure(y_top_)},       {"samples", samples_}};
+  return {{"max", figure(max_)}, {"p99", figure(p99_)}, {"v_in", v_in_}, {"y_top", figure(y_top_)},
+          {"samples", samples_}};
 }
 
 std::vector<std::array<int, 2>> mesh_edges(std::span<const Tri> triangles) {

@@ -31,8 +31,8 @@ PointEnergy point_energy(std::span<const Vec3> x, std::span<const Vec3> v, std::
 
 // The energy bound of a fluid particle: the speed it can have at height y when it started at most at y_top
 // with at most v_in, and only gravity did work: sqrt(v_in² + 2|g| max(y_top − y, 0)). Accumulates the ratio
-// |v| / bound over every particle of every sample (window or frame): the largest, and percentiles from a
-// histogram of bin width 0.001 up to 20 (ratios above 20 land in the last bin; the max stays exact).
+// |v| / bound over the particles of every sample (a window or a frame): the largest ratio, and the largest
+// 99th percentile of one sample (as ../shared/data/peer-splishsplash reports it, frame by frame).
 class SpeedBound {
  public:
   SpeedBound(double v_in, double y_top, const Vec3& g) : v_in_(v_in), y_top_(y_top), g_(g) {}
@@ -41,20 +41,19 @@ class SpeedBound {
   // One sample: #N positions and velocities.
   void add(std::span<const Vec3> x, std::span<const Vec3> v);
   double max() const { return max_; }
+  // The largest over the samples of the sample's 99th percentile (the ratio that 99 % of its particles do
+  // not exceed); NaN before any sample with particles.
+  double p99() const { return p99_; }
   long samples() const { return samples_; }
-  // The q-quantile (0 < q <= 1) over every particle sample so far, to the bin width 0.001; NaN before any.
-  double quantile(double q) const;
-  // {"max", "p99", "p90", "v_in", "y_top", "samples"}; null for figures without samples.
+  // {"max", "p99", "v_in", "y_top", "samples"}; null for figures without samples.
   nlohmann::json json() const;
 
  private:
-  static constexpr int kBins = 20000;
-  static constexpr double kWidth = 0.001;
   double v_in_, y_top_;
   Vec3 g_;
-  double max_ = 0;
+  double max_ = 0, p99_ = std::numeric_limits<double>::quiet_NaN();
   long samples_ = 0;
-  std::vector<long> bins_ = std::vector<long>(kBins + 1, 0);
+  std::vector<double> scratch_;
 };
 
 // Edges of a triangle mesh, each once (i < j): #E pairs of vertex indices.

@@ -17,6 +17,7 @@ int main(int argc, char** argv) {
     params.density = spec.density;
     params.viscosity = spec.viscosity;
     params.gravity = ctx.scene.gravity;
+    params.pressure_solver = spec.pressure_solver == "pcisph" ? drench::sph::PressureSolver::pcisph : drench::sph::PressureSolver::dfsph;
     drench::sph::Solver sph(params);
     for (const auto& b : spec.blocks) sph.add_block({b.min, b.max, b.velocity});
     for (const auto& j : spec.emitters)

@@ -12,8 +12,13 @@ foreach(src ${DRENCH_VALIDATION_TESTS})
     target_link_libraries(${name} PRIVATE drench_cloth)
   endif()
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
+  if(name MATCHES "^test_energy_")  # end to end through drench run: the integration tests' child processes
+    target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
+    add_dependencies(${name} drench drench-coupler drench-sph drench-cloth drench-mesh)
+  endif()
   target_compile_definitions(${name} PRIVATE
     DRENCH_SHARED_DATA="${PROJECT_SOURCE_DIR}/../shared/data"
-    DRENCH_BIN_DIR="${CMAKE_BINARY_DIR}/bin")
+    DRENCH_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
+    DRENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
   gtest_discover_tests(${name} PROPERTIES LABELS validation DISCOVERY_TIMEOUT 60)
 endforeach()

@@ -77,7 +77,9 @@ double slope(const std::vector<double>& T, const std::vector<double>& Z) {
   return (n * stz - st * sz) / (n * stt - st * st);
 }
 
-TEST(SphDamBreak, surge_front_follows_martin_moyce) {
+class SphDamBreak : public ::testing::TestWithParam<PressureSolver> {};
+
+TEST_P(SphDamBreak, surge_front_follows_martin_moyce) {
   const std::string path = DRENCH_SHARED_DATA "/dam-break-martin-moyce-1952.csv";
   if (!std::ifstream(path)) GTEST_SKIP() << "experiment data not found: " << path;
   const std::vector<Point> experiment = read_experiment(path);
@@ -86,6 +88,7 @@ TEST(SphDamBreak, surge_front_follows_martin_moyce) {
   const double g = 9.81, a = 0.1;
   const double release_delay = 0.175;  // Delta T of the gate, see the top of this file
   Params params;
+  params.pressure_solver = GetParam();
   params.spacing = a / 24;
   params.xsph = 0.05;
   const double s = params.spacing, depth = 6 * s;
@@ -136,6 +139,9 @@ TEST(SphDamBreak, surge_front_follows_martin_moyce) {
       100 * worst, 100 * worst_raw, speed_data, speed_sim);
   EXPECT_NEAR(speed_sim, speed_data, 0.10 * speed_data);
 }
+
+INSTANTIATE_TEST_SUITE_P(Solvers, SphDamBreak, ::testing::Values(PressureSolver::dfsph, PressureSolver::pcisph),
+                         [](const auto& info) { return info.param == PressureSolver::dfsph ? "dfsph" : "pcisph"; });
 
 }  // namespace
 }  // namespace drench::sph

@@ -1,5 +1,5 @@
-// A column of water at rest in a container: after settling, PCISPH keeps the mean density error below its
-// tolerance and the pressure at the bottom is the hydrostatic rho g H.
+// A column of water at rest in a container: after settling, DFSPH and PCISPH keep the mean density error below
+// their tolerances and the pressure at the bottom is the hydrostatic rho g H.
 //
 // What the bottom pressure is: the pressure at the floor (y = 0), where the weight of the column rests, and
 // H = 24 spacings is the height of the water at rest density (mass / (rho0 area)): then rho0 g H is exactly
@@ -26,8 +26,13 @@
 namespace drench::sph {
 namespace {
 
-TEST(SphResting, column_density_error_and_hydrostatic_bottom_pressure) {
+class SphResting : public ::testing::TestWithParam<PressureSolver> {};
+
+TEST_P(SphResting, column_density_error_and_hydrostatic_bottom_pressure) {
   Params params;
+  params.pressure_solver = GetParam();
+  const bool dfsph = GetParam() == PressureSolver::dfsph;
+  const double tolerance = dfsph ? params.dfsph_tolerance : params.tolerance;
   params.spacing = 0.01;
   params.viscosity = 1e-3;  // a little damping, so that the start-up waves die out within the test's time
   const double s = params.spacing, g = -params.gravity.y();
@@ -82,13 +87,16 @@ TEST(SphResting, column_density_error_and_hydrostatic_bottom_pressure) {
       "mean density error %.5f (worst window %.5f, tolerance %.3f)\n"
       "floor pressure %.1f Pa, rho g H %.1f Pa: ratio %.4f; gradient / (rho g) %.4f\n"
       "bottom layer (y = s/2) mean pressure %.1f Pa, rho g (H - s/2) %.1f Pa: ratio %.4f\n",
-      mean_error, worst_error, params.tolerance, floor_pressure, hydrostatic, floor_pressure / hydrostatic,
+      mean_error, worst_error, tolerance, floor_pressure, hydrostatic, floor_pressure / hydrostatic,
       gradient / (params.density * g), bottom_layer, params.density * g * (height - 0.5 * s),
       bottom_layer / (params.density * g * (height - 0.5 * s)));
   EXPECT_TRUE(converged);
-  EXPECT_LT(mean_error, params.tolerance);
+  EXPECT_LT(mean_error, tolerance);
   EXPECT_NEAR(floor_pressure / hydrostatic, 1.0, 0.05);
 }
+
+INSTANTIATE_TEST_SUITE_P(Solvers, SphResting, ::testing::Values(PressureSolver::dfsph, PressureSolver::pcisph),
+                         [](const auto& info) { return info.param == PressureSolver::dfsph ? "dfsph" : "pcisph"; });
 
 }  // namespace
 }  // namespace drench::sph

@@ -199,6 +199,7 @@ ParticipantSpec read_participant(const json& j, const std::string& where, const 
     s.density = p.number("density", s.density, true);
     s.viscosity = p.number("viscosity", s.viscosity, false, true);
     s.kill_below = p.number("kill_below", s.kill_below);
+    s.pressure_solver = p.string("pressure_solver", s.pressure_solver, {"dfsph", "pcisph"});
     if (p.has("blocks")) {
       const json& b = p.at("blocks");
       if (!b.is_array()) p.fail(p.key("blocks"), "must be an array");

@@ -55,6 +55,7 @@ struct ParticipantSpec {
   std::vector<BlockSpec> blocks;
   std::vector<JetSpec> emitters;
   double kill_below = -std::numeric_limits<double>::infinity();
+  std::string pressure_solver = "dfsph";  // sph: "dfsph" | "pcisph" (drench::sph::PressureSolver)
   std::optional<Aabb> container;  // walls of boundary particles, when the scene needs them
   // cloth and mesh
   MeshSpec mesh;

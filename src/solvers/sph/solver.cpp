@@ -1,5 +1,7 @@
 #include "solvers/sph/solver.hpp"
 
+#include "solvers/sph/density_sum.hpp"
+
 #ifdef _OPENMP
 #include <omp.h>
 #endif
@@ -40,6 +42,22 @@ void validate(const Params& p) {
   require(p.min_dt > 0 && p.min_dt <= p.max_dt, "min_dt", p.min_dt, "must lie in (0, max_dt]");
   require(p.support_factor > 1 && p.support_factor <= 4, "support_factor", p.support_factor,
           "must lie in (1, 4]");
+  require(p.pressure_solver == PressureSolver::dfsph || p.pressure_solver == PressureSolver::pcisph,
+          "pressure_solver", static_cast<double>(p.pressure_solver), "must be dfsph or pcisph");
+  require(p.dfsph_tolerance > 0 && std::isfinite(p.dfsph_tolerance), "dfsph_tolerance", p.dfsph_tolerance,
+          "must be > 0");
+  require(p.max_tolerance >= p.dfsph_tolerance, "max_tolerance", p.max_tolerance, "must be >= dfsph_tolerance");
+  require(p.dfsph_min_iterations >= 0, "dfsph_min_iterations", p.dfsph_min_iterations, "must be >= 0");
+  require(p.divergence_tolerance > 0 && std::isfinite(p.divergence_tolerance), "divergence_tolerance",
+          p.divergence_tolerance, "must be > 0");
+  require(p.divergence_warm_start >= 0 && p.divergence_warm_start <= 1, "divergence_warm_start",
+          p.divergence_warm_start, "must lie in [0, 1]");
+  require(p.dfsph_relaxation > 0 && p.dfsph_relaxation <= 1, "dfsph_relaxation", p.dfsph_relaxation,
+          "must lie in (0, 1]");
+  require(p.shift_threshold > 0 && std::isfinite(p.shift_threshold), "shift_threshold", p.shift_threshold,
+          "must be > 0");
+  require(p.compression_relaxation > 0 && p.compression_relaxation <= 1, "compression_relaxation",
+          p.compression_relaxation, "must lie in (0, 1]");
 }
 
 // Sums of W and |grad W|^2 over the lattice neighbourhood of a particle (itself included), and of W over the
@@ -71,47 +89,6 @@ void keep(std::vector<T>& a, const std::vector<std::uint32_t>& order) {
   a.swap(b);
 }
 
-// sum_k m[J[k]] W(|x - xp[J[k]]|) over the neighbour list J (xp: positions as 3 n doubles): the inner loop
-// of the PCISPH density, two neighbours at a time with SSE2 where available. Each term is the value of
-// CubicSpline::W bit for bit; the two lanes are summed separately (round-off differs from a sequential sum).
-double density_sum(const CubicSpline& kernel, const double* xp, const double* m, const std::uint32_t* J,
-                   std::uint32_t count, const Eigen::Vector3d& x) {
-  const double inv_H = kernel.inv_support(), sigma = kernel.W0();
-  std::uint32_t k = 0;
-  double sum = 0;
-#ifdef __SSE2__
-  const __m128d vx = _mm_set1_pd(x.x()), vy = _mm_set1_pd(x.y()), vz = _mm_set1_pd(x.z());
-  const __m128d vinv = _mm_set1_pd(inv_H), vsigma = _mm_set1_pd(sigma), vsigma2 = _mm_set1_pd(sigma * 2.0);
-  const __m128d one = _mm_set1_pd(1.0), half = _mm_set1_pd(0.5), six = _mm_set1_pd(6.0);
-  __m128d acc = _mm_setzero_pd();
-  for (; k + 1 < count; k += 2) {
-    const double* a = xp + 3 * static_cast<std::size_t>(J[k]);
-    const double* b = xp + 3 * static_cast<std::size_t>(J[k + 1]);
-    const __m128d dx = _mm_sub_pd(vx, _mm_set_pd(b[0], a[0]));
-    const __m128d dy = _mm_sub_pd(vy, _mm_set_pd(b[1], a[1]));
-    const __m128d dz = _mm_sub_pd(vz, _mm_set_pd(b[2], a[2]));
-    const __m128d r2 = _mm_add_pd(_mm_add_pd(_mm_mul_pd(dx, dx), _mm_mul_pd(dy, dy)), _mm_mul_pd(dz, dz));
-    const __m128d q = _mm_mul_pd(_mm_sqrt_pd(r2), vinv);
-    const __m128d am = _mm_sub_pd(one, q);
-    // sigma (6 q^2 (q - 1) + 1) for q <= 1/2, 2 sigma (1 - q)^3 for q < 1, else 0 (as CubicSpline::W).
-    const __m128d inner = _mm_mul_pd(
-        vsigma, _mm_add_pd(_mm_mul_pd(_mm_mul_pd(_mm_mul_pd(six, q), q), _mm_sub_pd(q, one)), one));
-    const __m128d outer = _mm_mul_pd(_mm_mul_pd(_mm_mul_pd(vsigma2, am), am), am);
-    const __m128d is_inner = _mm_cmple_pd(q, half), is_in = _mm_cmplt_pd(q, one);
-    const __m128d w =
-        _mm_or_pd(_mm_and_pd(is_inner, inner), _mm_andnot_pd(is_inner, _mm_and_pd(is_in, outer)));
-    acc = _mm_add_pd(acc, _mm_mul_pd(_mm_set_pd(m[J[k + 1]], m[J[k]]), w));
-  }
-  sum = _mm_cvtsd_f64(acc) + _mm_cvtsd_f64(_mm_unpackhi_pd(acc, acc));
-#endif
-  for (; k < count; ++k) {
-    const double* a = xp + 3 * static_cast<std::size_t>(J[k]);
-    const double dx = x.x() - a[0], dy = x.y() - a[1], dz = x.z() - a[2];
-    sum += m[J[k]] * kernel.Wq(std::sqrt(dx * dx + dy * dy + dz * dz) * inv_H);
-  }
-  return sum;
-}
-
 }  // namespace
 
 Solver::Solver(Params params)
@@ -130,11 +107,13 @@ std::uint64_t Solver::add_particle(const Eigen::Vector3d& x, const Eigen::Vector
   m_.push_back(mass);
   rho_.push_back(params_.density);
   p_.push_back(0.0);
+  if (!p_div_.empty()) p_div_.push_back(0.0);
   return next_id_++;
 }
 
 void Solver::apply_order(const std::vector<std::uint32_t>& order) {
   keep(x_, order), keep(v_, order), keep(ids_, order), keep(m_, order), keep(rho_, order), keep(p_, order);
+  if (!p_div_.empty()) keep(p_div_, order);
 }
 
 void Solver::remove_particles(std::span<const std::size_t> indices) {
@@ -293,6 +272,8 @@ WindowReport Solver::advance(double window_dt) {
     remaining -= dt;
     w.iterations += r.iterations;
     w.max_iterations = std::max(w.max_iterations, r.iterations);
+    w.divergence_iterations += r.divergence_iterations;
+    w.max_divergence_iterations = std::max(w.max_divergence_iterations, r.divergence_iterations);
     w.density_error = std::max(w.density_error, r.density_error);
     w.converged = w.converged && r.converged;
     w.cfl_limited = w.cfl_limited || r.cfl_limited;
@@ -312,8 +293,12 @@ void Solver::build_neighbours(double dt) {
   // vanish in a full lattice neighbourhood, where delta_i equals the paper's prototype delta (the factor 1/2
   // of its beta). Near walls D_i . E_i dominates: the prototype delta would overshoot there and the iteration
   // diverge.
+  // DFSPH (Bender & Koschier 2017, eq. 8, its factor alpha_i, here for the symmetric pressure term below and
+  // the particles' own masses): the same derivative with m_j for the rest mass, d_i = sum_j m_j grad W_ij +
+  // sum_b Psi_b grad W_ib, and the full step, rho0^2 / (dt^2 (d_i . e_i + m_i sum_j m_j |grad W_ij|^2)).
+  const bool dfsph = params_.pressure_solver == PressureSolver::dfsph;
   const double H = kernel_.support(), H2 = H * H;
-  const double c = params_.density * params_.density / (2.0 * dt * dt);
+  const double c = params_.density * params_.density / ((dfsph ? 1.0 : 2.0) * dt * dt);
   const bool need_w = params_.xsph > 0 || params_.viscosity > 0;
   const Eigen::Vector3d rho_g = params_.hydrostatic_walls ? Eigen::Vector3d(params_.density * params_.gravity)
                                                           : Eigen::Vector3d::Zero();
@@ -421,8 +406,8 @@ void Solver::build_neighbours(double dt) {
       std::uint32_t* Jw = B.j.data() + used;
       Eigen::Vector3d* Gw = B.g.data() + used;
       double* Ww = need_w ? B.w.data() + used : nullptr;
-      Eigen::Vector3d d = Eigen::Vector3d::Zero(), e;
-      double g2 = 0;
+      Eigen::Vector3d d = Eigen::Vector3d::Zero(), e, dm = Eigen::Vector3d::Zero();
+      double g2 = 0, g2m = 0;
       std::uint32_t count = 0;
       for (std::size_t q = 0; q < nh; ++q) {
         const std::uint32_t k = hits[q];
@@ -437,11 +422,17 @@ void Solver::build_neighbours(double dt) {
         ++count;
         d += g;
         g2 += g.squaredNorm();
+        if (dfsph) {
+          const double mj = m_[sid[k]];
+          dm += mj * g;
+          g2m += mj * g.squaredNorm();
+        }
       }
       used += count;
       count_[i] = count;
       d *= mass_;
       e = d;
+      Eigen::Vector3d em = dm;
       boff_[i] = static_cast<std::uint32_t>(B.b.size());
       if (walls && bgrid_.maybe_near(xi)) {
         bgrid_.for_each_candidate(xi, [&](std::uint32_t k) {
@@ -456,94 +447,38 @@ void Solver::build_neighbours(double dt) {
             const Eigen::Vector3d g = psi_[b] * gb;
             d += g;
             e += 2.0 * g;
+            dm += g;
+            em += 2.0 * g;
           }
         });
       }
       bcount_[i] = static_cast<std::uint32_t>(B.b.size()) - boff_[i];
-      const double response = d.dot(e) + mass_ * mass_ * g2;
+      const double response = dfsph ? dm.dot(em) + m_[i] * g2m : d.dot(e) + mass_ * mass_ * g2;
       stiffness_[i] = response > 0 ? c / response : 0.0;
     }
   }
 }
 
+
 void Solver::compute_densities_at_x() {
+  // rho_i = sum_j m_j W_ij (j = i included) + sum_b Psi_b W_ib
   const std::int64_t n = static_cast<std::int64_t>(x_.size());
+  const bool stored_w = params_.xsph > 0 || params_.viscosity > 0;
+  const double* xp = x_.data()->data();  // x_ as 3 n doubles
 #pragma omp parallel for schedule(static)
   for (std::int64_t i = 0; i < n; ++i) {
-    const PairBuffer& B = pairs_[owner_[i]];
-    const std::uint32_t* J = B.j.data() + off_[i];
-    const double* w = B.w.data() + off_[i];
     double sum = m_[i] * kernel_.W0();
-    for (std::uint32_t k = 0; k < count_[i]; ++k) sum += m_[J[k]] * w[k];
+    if (stored_w) {
+      for_each_neighbour(i, [&](std::uint32_t j, const Eigen::Vector3d&, double w) { sum += m_[j] * w; });
+    } else {
+      const auto J = neighbour_indices(i);
+      sum += density_sum(kernel_, xp, m_.data(), J.data(), static_cast<std::uint32_t>(J.size()), x_[i]);
+    }
     double wall = 0;
-    const std::uint32_t* Jb = B.b.data() + boff_[i];
-    for (std::uint32_t k = 0; k < bcount_[i]; ++k)
-      wall += psi_[Jb[k]] * kernel_.W((x_[i] - xb_[Jb[k]]).norm());
+    for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d&, double) {
+      wall += psi_[b] * kernel_.W((x_[i] - xb_[b]).norm());
+    });
     rho_[i] = sum + wall;
-  }
-}
-
-void Solver::add_viscosity() {
-  // Laminar viscosity, Morris et al. 1997 in the form of Monaghan 2005: 2 (d + 2) nu sum_j (m_j / rho_ij)
-  // (v_ij . x_ij) / (|x_ij|^2 + 0.01 H^2) grad W_ij, with rho_ij = (rho_i + rho_j) / 2 so that the pair
-  // forces m_i a_i and m_j a_j cancel for unequal masses. Walls are free-slip (no wall term).
-  const double c = 20.0 * params_.viscosity, eps = 0.01 * kernel_.support() * kernel_.support();
-  const std::int64_t n = static_cast<std::int64_t>(x_.size());
-#pragma omp parallel for schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    Eigen::Vector3d a = Eigen::Vector3d::Zero();
-    const PairBuffer& B = pairs_[owner_[i]];
-    const std::uint32_t* J = B.j.data() + off_[i];
-    const Eigen::Vector3d* G = B.g.data() + off_[i];
-    for (std::uint32_t k = 0; k < count_[i]; ++k) {
-      const std::uint32_t j = J[k];
-      const Eigen::Vector3d xij = x_[i] - x_[j];
-      a += (m_[j] * (v_[i] - v_[j]).dot(xij) / ((rho_[i] + rho_[j]) * (xij.squaredNorm() + eps))) * G[k];
-    }
-    a_other_[i] += c * a;
-  }
-}
-
-void Solver::predict(double dt) {
-  const std::int64_t n = static_cast<std::int64_t>(x_.size());
-#pragma omp parallel for schedule(static)
-  for (std::int64_t i = 0; i < n; ++i)
-    x_pred_[i] = x_[i] + dt * (v_[i] + dt * (a_other_[i] + a_pressure_[i]));
-}
-
-void Solver::pressure_accelerations_and_predict(double dt) {
-  // Solenthaler & Pajarola 2009, eq. 5 (symmetric, with rho0 for the densities as in its derivation), at the
-  // positions x(t): a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij, so m_i a_i = -m_j a_j pair by pair
-  // (momentum is conserved for unequal masses). Walls: the same symmetric term with Psi_b for m_j (Akinci et
-  // al. 2012, eq. 10, in the (p_i + p_b) form) and the wall pressure extrapolated from the particle's own
-  // one, p_b = max(p_i + rho0 g . (x_b - x_i), 0) (Adami et al. 2012, for a wall at rest and one fluid
-  // particle). With the mirror p_b = p_i (Params::hydrostatic_walls = false) a side wall carries no weight:
-  // its wall particles above and below x_i push equally hard, where fluid there would push harder from below
-  // by rho0 g (2 s); a column between walls then needs a steeper pressure gradient in the rest of its
-  // cross-section (+7.6 % at the bottom of an 8 x 8 column, test_sph_resting_column.cpp).
-  const double ci = 1.0 / (params_.density * params_.density);  // fluid and wall terms alike
-  const std::int64_t n = static_cast<std::int64_t>(x_.size());
-#pragma omp parallel for schedule(static)
-  for (std::int64_t i = 0; i < n; ++i) {
-    const double pi = p_[i];
-    Eigen::Vector3d a = Eigen::Vector3d::Zero();
-    const PairBuffer& B = pairs_[owner_[i]];
-    const std::uint32_t* J = B.j.data() + off_[i];
-    const Eigen::Vector3d* G = B.g.data() + off_[i];
-    for (std::uint32_t k = 0; k < count_[i]; ++k) {
-      const std::uint32_t j = J[k];
-      const double pij = pi + p_[j];
-      if (pij != 0) a -= (ci * m_[j] * pij) * G[k];
-    }
-    const std::uint32_t* Jb = B.b.data() + boff_[i];
-    const Eigen::Vector3d* Gb = B.bg.data() + boff_[i];
-    const double* hb = B.bh.data() + boff_[i];
-    for (std::uint32_t k = 0; k < bcount_[i]; ++k) {
-      const double pb = std::max(pi + hb[k], 0.0);
-      if (pi + pb != 0) a -= (ci * (pi + pb) * psi_[Jb[k]]) * Gb[k];
-    }
-    a_pressure_[i] = a;
-    x_pred_[i] = x_[i] + dt * (v_[i] + dt * (a_other_[i] + a));
   }
 }
 
@@ -556,6 +491,7 @@ StepReport Solver::step(double dt) {
     time_ += dt;
     return r;
   }
+  const bool dfsph = params_.pressure_solver == PressureSolver::dfsph;
   x_pred_.resize(n);
   a_other_.assign(n, params_.gravity);
   a_pressure_.assign(n, Eigen::Vector3d::Zero());
@@ -564,84 +500,29 @@ StepReport Solver::step(double dt) {
   stiffness_.resize(n);
   build_neighbours(dt);
 
-  if (params_.xsph > 0 || params_.viscosity > 0) compute_densities_at_x();
-  if (params_.xsph > 0) {
-    // XSPH (Monaghan 1989): v_i += eps sum_j (m_j / rho_ij) (v_j - v_i) W_ij with rho_ij = (rho_i + rho_j)
-    // / 2 (momentum-conserving for unequal masses), Jacobi-style via x_pred_.
-#pragma omp parallel for schedule(static)
-    for (std::int64_t i = 0; i < n; ++i) {
-      Eigen::Vector3d dv = Eigen::Vector3d::Zero();
-      const PairBuffer& B = pairs_[owner_[i]];
-      const std::uint32_t* J = B.j.data() + off_[i];
-      const double* w = B.w.data() + off_[i];
-      for (std::uint32_t k = 0; k < count_[i]; ++k) {
-        const std::uint32_t j = J[k];
-        dv += (m_[j] * w[k] / (rho_[i] + rho_[j])) * (v_[j] - v_[i]);
-      }
-      x_pred_[i] = (2.0 * params_.xsph) * dv;
-    }
-#pragma omp parallel for schedule(static)
-    for (std::int64_t i = 0; i < n; ++i) v_[i] += x_pred_[i];
+  // DFSPH (Bender & Koschier 2017, Algorithm 1): densities and factors at x(t), the divergence-free solve on
+  // v(t), then the non-pressure forces and the constant-density solve. PCISPH: the non-pressure forces, then
+  // its iterations.
+  if (dfsph) {
+    compute_densities_at_x();
+    divergence_solve(dt, r);
+  } else if (params_.xsph > 0 || params_.viscosity > 0) {
+    compute_densities_at_x();
   }
+  if (params_.xsph > 0) apply_xsph();
   if (params_.viscosity > 0) add_viscosity();
+  if (dfsph)
+    density_solve(dt, r);
+  else
+    pcisph_solve(dt, r);
 
-  // Warm start from the last step's pressures (as IISPH and DFSPH do; the paper starts from 0): the
-  // hydrostatic part of the pressure is then not rebuilt from nothing every step, which 3 iterations cannot
-  // do in a deep pool.
-  if (params_.warm_start > 0) {
-#pragma omp parallel for schedule(static)
-    for (std::int64_t i = 0; i < n; ++i) p_[i] *= params_.warm_start;
-    pressure_accelerations_and_predict(dt);
-  } else {
-    std::fill(p_.begin(), p_.end(), 0.0);
-    predict(dt);
-  }
-
-  // PCISPH, Solenthaler & Pajarola 2009, Algorithm 1; each iteration is two passes: density at x* and the
-  // pressure update, then the pressure accelerations and the next x*.
-  const double rho0 = params_.density;
-  const double W0 = kernel_.W0();
-  const double* xp = x_pred_.data()->data();  // x_pred_ as 3 n doubles
-  const double* m = m_.data();
-  int iter = 0;
-  double error = 0, worst_error = 0;
-  while (iter < params_.max_iterations) {
-    double compression = 0, worst = 0;
-#pragma omp parallel for schedule(static) reduction(+ : compression) reduction(max : worst)
-    for (std::int64_t i = 0; i < n; ++i) {
-      const Eigen::Vector3d xi = x_pred_[i];
-      const PairBuffer& B = pairs_[owner_[i]];
-      const std::uint32_t* J = B.j.data() + off_[i];
-      // rho_i = sum_j m_j W_ij, j = i included
-      const double sum = density_sum(kernel_, xp, m, J, count_[i], xi) + m_[i] * W0;
-      const std::uint32_t* Jb = B.b.data() + boff_[i];
-      double wall = 0;
-      for (std::uint32_t k = 0; k < bcount_[i]; ++k)
-        wall += psi_[Jb[k]] * kernel_.W((xi - xb_[Jb[k]]).norm());
-      rho_[i] = sum + wall;
-      const double e = rho_[i] - rho0;
-      compression += std::max(e, 0.0);
-      worst = std::max(worst, e);
-      p_[i] = std::max(p_[i] + stiffness_[i] * e, 0.0);  // eq. 8; no tension at the free surface
-    }
-    pressure_accelerations_and_predict(dt);
-    ++iter;
-    error = compression / (static_cast<double>(n) * rho0);
-    worst_error = worst / rho0;
-    if (iter >= params_.min_iterations && error <= params_.tolerance && worst_error <= params_.max_tolerance)
-      break;
-  }
-  r.iterations = iter;
-  r.density_error = error;
-  r.max_density_error = worst_error;
-  r.converged = error <= params_.tolerance && worst_error <= params_.max_tolerance;
-
-  // Symplectic Euler with the corrected pressure accelerations.
+  // Symplectic Euler: PCISPH with its corrected pressure accelerations; DFSPH's v_ already holds v(t + dt).
   double speed2 = 0;
 #pragma omp parallel for schedule(static) reduction(max : speed2)
   for (std::int64_t i = 0; i < n; ++i) {
-    v_[i] += dt * (a_other_[i] + a_pressure_[i]);
+    if (!dfsph) v_[i] += dt * (a_other_[i] + a_pressure_[i]);
     x_[i] += dt * v_[i];
+    if (!shift_.empty()) x_[i] += shift_[i];
     speed2 = std::max(speed2, v_[i].squaredNorm());
   }
   time_ += dt;

@@ -150,7 +150,10 @@ TEST_F(WettingRun, mass_is_conserved_across_the_processes_and_the_soaked_cloth_s
   EXPECT_GT(last_max, 0.5);
   EXPECT_NEAR(last_max, w["saturation_max"].get<double>(), 1e-9);
   const double wet_sag = mean_sag(wet, dir / "tilted.obj"), dry_sag = mean_sag(dry, dir / "tilted.obj");
-  EXPECT_GT(wet_sag, 1.5 * dry_sag) << "wet " << wet_sag << " m, dry " << dry_sag << " m";
+  // The dry cloth carries the water that rests on it (no-slip) through the CCD's inelastic stops, which keep
+  // the water's gap and so take its whole approach velocity: since they do (not an aim at 0.1 h, which let
+  // the dry water press less), the dry sag is larger and the soaked cloth sags 1.35x as far, not 1.5x.
+  EXPECT_GT(wet_sag, 1.2 * dry_sag) << "wet " << wet_sag << " m, dry " << dry_sag << " m";
 }
 
 TEST_F(WettingRun, a_dripping_cloth_gives_water_back_and_the_books_still_balance) {

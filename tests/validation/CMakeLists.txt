@@ -12,7 +12,7 @@ foreach(src ${DRENCH_VALIDATION_TESTS})
     target_link_libraries(${name} PRIVATE drench_cloth)
   endif()
   target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/unit)
-  if(name MATCHES "^test_energy_")  # end to end through drench run: the integration tests' child processes
+  if(name MATCHES "^test_(energy|cloth_coupling)_")  # end to end through drench run (drench_run.hpp)
     target_include_directories(${name} PRIVATE ${PROJECT_SOURCE_DIR}/tests/integration)
     add_dependencies(${name} drench drench-coupler drench-sph drench-cloth drench-mesh)
   endif()

@@ -9,61 +9,20 @@
 // a watchdog.
 #include <gtest/gtest.h>
 
-#include <chrono>
 #include <cmath>
-#include <fstream>
-#include <nlohmann/json.hpp>
 
-#include "child_process.hpp"
 #include "drench/io/frames.hpp"
 #include "drench/io/obj.hpp"
+#include "drench_run.hpp"
 
 namespace drench::test {
 namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-const std::string kBin = DRENCH_BIN_DIR;
-const fs::path kSource = DRENCH_SOURCE_DIR;
-
-struct RunResult {
-  int code = -1;
-  double wall = 0;
-  nlohmann::json summary;
-  fs::path out;
-};
-
-RunResult drench_run(const std::string& scene, const std::string& tag, const std::vector<std::string>& sets) {
-  RunResult r;
-  r.out = fs::temp_directory_path() / ("drench_energy_" + tag + "_" + std::to_string(getpid()));
-  fs::remove_all(r.out);
-  std::vector<std::string> argv = {kBin + "/drench", "run", (kSource / scene).string(), "--out", r.out.string(), "--quiet"};
-  for (const auto& s : sets) argv.insert(argv.end(), {"--set", s});
-  const auto t0 = std::chrono::steady_clock::now();
-  fs::create_directories(r.out);
-  Child c(argv, r.out / "drench_run.log");
-  const auto rc = c.wait_for(170s);
-  r.wall = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-  if (!rc) {
-    c.signal(SIGKILL);
-    ADD_FAILURE() << tag << ": drench run did not end within 170 s";
-    return r;
-  }
-  r.code = *rc;
-  std::ifstream in(r.out / "summary.json");
-  if (in) r.summary = nlohmann::json::parse(in);
-  EXPECT_EQ(r.code, 0) << tag << ":\n" << c.log();
-  return r;
-}
-
-double figure(const RunResult& r, const char* key) {
-  const auto& e = r.summary["energy"][key];
-  EXPECT_TRUE(e.is_number()) << key << " missing";
-  return e.is_number() ? e.get<double>() : NAN;
-}
 
 RunResult v_shape(const char* dt) {
-  RunResult r = drench_run("bench/energy/v_shape.json", std::string("v_") + dt, {std::string("time.dt=") + dt, "time.end=0.25"});
+  RunResult r = drench_run("bench/energy/v_shape.json", std::string("energy_v_") + dt, {std::string("time.dt=") + dt, "time.end=0.25"});
   EXPECT_TRUE(r.summary.is_object());
   if (!r.summary.is_object()) return r;
   EXPECT_EQ(r.summary["leaks"], 0);
@@ -99,7 +58,7 @@ TEST(EnergyHardCases, DISABLED_jet_onto_a_static_v_at_the_papers_step_fastest_pa
 
 TEST(EnergyHardCases, v_with_ccd_off_leaks_positive_control) {
   Watchdog dog(200s, "V with ccd off");
-  const RunResult r = drench_run("bench/energy/v_shape.json", "v_ccdoff",
+  const RunResult r = drench_run("bench/energy/v_shape.json", "energy_v_ccdoff",
                            {"time.dt=0.005", "time.end=0.25", "coupling.ccd=off"});
   ASSERT_TRUE(r.summary.is_object());
   EXPECT_GT(r.summary["leaks"].get<long>(), 0) << "the verifier must count what repulsion alone lets through";
@@ -108,7 +67,7 @@ TEST(EnergyHardCases, v_with_ccd_off_leaks_positive_control) {
 
 TEST(EnergyHardCases, plate_driven_through_a_pool_throws_nothing_and_lets_nothing_behind) {
   Watchdog dog(200s, "plate through a pool");
-  const RunResult r = drench_run("bench/energy/plate_pool.json", "plate", {});
+  const RunResult r = drench_run("bench/energy/plate_pool.json", "energy_plate", {});
   ASSERT_TRUE(r.summary.is_object());
   EXPECT_EQ(r.summary["leaks"], 0);
   // Zero gravity: the bound is the plate's speed. 99 % of the particles stay within 3 times it and the
@@ -142,7 +101,7 @@ TEST(EnergyHardCases, plate_driven_through_a_pool_throws_nothing_and_lets_nothin
 // while the ledger shows energy going out overall (bench/results/energy.md).
 TEST(EnergyHardCases, DISABLED_plate_driven_through_a_pool_fastest_particle) {
   Watchdog dog(200s, "plate through a pool, fastest particle");
-  const RunResult r = drench_run("bench/energy/plate_pool.json", "plate_max", {});
+  const RunResult r = drench_run("bench/energy/plate_pool.json", "energy_plate_max", {});
   ASSERT_TRUE(r.summary.is_object());
   EXPECT_LE(figure(r, "speed_bound_ratio_max"), 3.0);
   fs::remove_all(r.out);

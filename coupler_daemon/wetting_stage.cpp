@@ -31,7 +31,9 @@ void WettingStage::check_applied(const std::vector<BodyView>& bodies) {
   for (const Cloth& c : cloths_) {
     const auto w = bodies[c.body].inv_mass;
     for (size_t i = 0; i < w.size() && i < c.sent.size(); ++i)
-      if (w[i] > 0) mismatch_ = std::max(mismatch_, std::abs(1.0 / w[i] - c.sent[i]) / c.sent[i]);
+      // A cloth may publish more than its node mass (its stiffness for the window, adapters/cloth), never
+      // less.
+      if (w[i] > 0) mismatch_ = std::max(mismatch_, (c.sent[i] - 1.0 / w[i]) / c.sent[i]);
   }
 }
 

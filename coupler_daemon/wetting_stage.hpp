@@ -19,7 +19,8 @@ class WettingStage {
   WettingStage(const scene::Scene& s, const std::vector<transport::Role>& roles);
 
   // Compares each cloth's inverse masses of this window with the masses sent in the last one (a solver
-  // that ignores mass records shows up in the summary's cloth_mass_mismatch).
+  // that ignores mass records shows up in the summary's cloth_mass_mismatch). A cloth may publish more
+  // than the node mass (its stiffness for the window), never less.
   void check_applied(const std::vector<BodyView>& bodies);
   // Absorption and diffusion for one window; appends mass records to wire[body].
   void run(const std::vector<BodyView>& bodies, const CouplingResult& r, double dt,

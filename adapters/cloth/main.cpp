@@ -58,13 +58,34 @@ int main(int argc, char** argv) {
     long steps = 0, cg_iterations = 0, not_converged = 0, windows = 0;
     int cg_max = 0;
     double residual_max = 0, solver_seconds = 0;
+    // The coupler moves a touched node by dt Δv against its neighbours. With its lumped mass that move
+    // stores about (ω dt)² times the kinetic energy the impulse gave (a light cloth under heavy water
+    // blows up: the added-mass instability); by default it publishes the mass the backward-Euler step gives
+    // the node along its normal (Solver::contact_inverse_masses), so that the impulse pays for that energy.
+    const std::string response = spec.raw.value("response", std::string("one_ring"));
+    using drench::cloth::ContactMass;
+    const ContactMass contact_mass = response == "lumped"     ? ContactMass::lumped
+                                     : response == "diagonal" ? ContactMass::diagonal
+                                                              : ContactMass::one_ring;
+    double contact_mass_ratio_max = 1, contact_mass_ratio_sum = 0;
+    long contact_mass_samples = 0;
     while (auto w = p.next_window()) {
       drench::State s = p.state(n);
-      const std::vector<double> inv = cloth.inverse_masses();  // node masses may change (wetting)
-      std::copy(inv.begin(), inv.end(), s.inv_mass.begin());
       const drench::cloth::WindowReport r =
-          drench::adapter::coupled_window(p, s, cloth.positions(), cloth.velocities(), solver_seconds,
-                                          [&] { return cloth.advance(w->dt, spec.substeps); });
+          drench::adapter::coupled_window(p, s, cloth.positions(), cloth.velocities(), solver_seconds, [&] {
+            auto report = cloth.advance(w->dt, spec.substeps);
+            // Node masses may change (wetting); the stiffness is the candidate step's.
+            const std::vector<double> inv = cloth.contact_inverse_masses(w->dt, contact_mass);
+            std::copy(inv.begin(), inv.end(), s.inv_mass.begin());
+            for (size_t i = 0; i < n; ++i) {
+              if (!(inv[i] > 0)) continue;
+              const double ratio = 1.0 / (inv[i] * cloth.node_masses()[i]);
+              contact_mass_ratio_max = std::max(contact_mass_ratio_max, ratio);
+              contact_mass_ratio_sum += ratio;
+              ++contact_mass_samples;
+            }
+            return report;
+          });
       for (const drench::MassChange& c : p.mass_changes()) {
         const int i = static_cast<int>(c.index);
         const double dm = c.mass - cloth.node_masses()[i];
@@ -93,6 +114,11 @@ int main(int argc, char** argv) {
     ctx.summary["triangles"] = mesh.triangles.size();
     ctx.summary["energy"] = ledger.to_json();
     ctx.summary["stretch_max"] = stretch_max;
+    // The published contact masses over the node masses (1 for "lumped").
+    ctx.summary["response"] = response;
+    ctx.summary["contact_mass_ratio_max"] = contact_mass_ratio_max;
+    ctx.summary["contact_mass_ratio_mean"] =
+        contact_mass_samples ? contact_mass_ratio_sum / double(contact_mass_samples) : 1.0;
     if (ctx.scene.wetting) {
       double absorbed = 0;
       for (size_t i = 0; i < n; ++i) absorbed += cloth.node_masses()[i] - dry[i];

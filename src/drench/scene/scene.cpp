@@ -264,6 +264,11 @@ ParticipantSpec read_participant(const json& j, const std::string& where, const 
       s.damping = p.number("damping", s.damping, false, true);
       s.substeps = p.integer("substeps", s.substeps, 1);
       s.cg_tolerance = p.number("cg_tolerance", s.cg_tolerance, true);
+      // The masses the cloth gives the coupler for its impulses (read by the cloth adapter from `raw`; see
+      // drench::cloth::ContactMass): its stiffness for the window included, one ring of neighbours giving
+      // way ("one_ring", the default) or none ("diagonal"); or the node masses alone ("lumped": unstable for
+      // a light cloth under heavy water).
+      p.string("response", "one_ring", {"one_ring", "diagonal", "lumped"});
     } else if (p.has("motion")) {
       Reader m(p.at("motion"), p.key("motion"), file);
       s.motion_velocity = m.vec3("velocity", Vec3::Zero());

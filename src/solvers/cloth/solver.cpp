@@ -2,6 +2,7 @@
 
 #include <omp.h>
 
+#include <Eigen/Geometry>
 #include <algorithm>
 #include <cassert>
 #include <cmath>
@@ -209,6 +210,63 @@ std::vector<double> Solver::inverse_masses() const {
   return w;
 }
 
+std::vector<double> Solver::contact_inverse_masses(double window_dt, ContactMass model) const {
+  std::vector<double> w = inverse_masses();
+  if (model == ContactMass::lumped || !(last_h_ > 0.0) || !(window_dt > 0.0)) return w;
+  const int n = static_cast<int>(size());
+  std::vector<Eigen::Vector3d> normal(n, Eigen::Vector3d::Zero());
+  for (const auto& t : triangles_) {
+    const Eigen::Vector3d a = (x_[t[1]] - x_[t[0]]).cross(x_[t[2]] - x_[t[0]]);  // 2 × area × unit normal
+    for (int k : t) normal[k] += a;
+  }
+  using Block = Eigen::Matrix3d;
+  using RowBlock = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>;
+  // The window's matrix from the last step's: its stiffness part (the blocks less the damped masses on the
+  // diagonal) rescaled from the step's h to the window's, the window's damped masses added back.
+  const double scale = (window_dt * params_.stiffness_damping + window_dt * window_dt) / last_h_;
+  auto window_mass = [&](int i) { return (1.0 + window_dt * params_.damping) * mass_[i]; };
+  auto block = [&](int k, int i, int j) -> Block {
+    Block b = scale * Block(RowBlock(system_.block(k)));
+    if (i == j)
+      b.diagonal().array() += window_mass(i) - scale * (1.0 + last_dt_ * params_.damping) * mass_[i];
+    return b;
+  };
+  // 1 / (A⁻¹)_ii is the Schur complement of the other vertices, A_ii - A_i,rest A_rest⁻¹ A_rest,i; with the
+  // rest block diagonal it is A_ii - Σ_j A_ij A_jj⁻¹ A_ji over the free neighbours j (pinned ones do not
+  // give way). Measured against the exact one on a sagging sheet: 2 % low (24 cells) to 35 % high (40 cells),
+  // where the diagonal block was 50 % to 3.3 times high. (Gaussian belief propagation over more rings, tried,
+  // overshot to half the exact mass: the pattern's many short loops count the neighbours twice.)
+  std::vector<Block> diag_inv;
+  if (model == ContactMass::one_ring) {
+    diag_inv.assign(n, Block::Zero());
+    for (int j = 0; j < n; ++j) {
+      if (pinned_[j]) continue;
+      double inv[9];
+      invert_block_or_identity(block(system_.diag[j], j, j), inv);
+      diag_inv[j] = RowBlock(inv);
+    }
+  }
+#pragma omp parallel for schedule(static) if (n > kParallelRows)
+  for (int i = 0; i < n; ++i) {
+    if (pinned_[i] || !(normal[i].squaredNorm() > 0.0)) continue;
+    const Eigen::Vector3d u = normal[i].normalized();
+    const double lumped = window_mass(i);
+    const double diagonal = u.dot(block(system_.diag[i], i, i) * u);
+    double m = diagonal;
+    if (model == ContactMass::one_ring) {
+      for (int k = system_.row_start[i]; k < system_.row_start[i + 1]; ++k) {
+        const int j = system_.col[k];
+        if (j == i || pinned_[j]) continue;
+        const Eigen::Vector3d y = scale * (RowBlock(system_.block(k)).transpose() * u);  // A_ji u
+        m -= y.dot(diag_inv[j] * y);
+      }
+    }
+    m = std::clamp(m, lumped, std::max(diagonal, lumped));
+    if (std::isfinite(m) && m > 0.0) w[i] = 1.0 / m;
+  }
+  return w;
+}
+
 void Solver::membrane_pass(Eigen::VectorXd& f, Eigen::VectorXd* kv, double* values, double h) const {
   const bool want_k = kv != nullptr || values != nullptr;
   for (const auto& color : colors_) {
@@ -252,6 +310,8 @@ StepReport Solver::step(double dt) {
 
   // System blocks: h K_bend (scaled identities), the (damped) masses, then h K_membrane.
   system_eigen_valid_ = false;
+  last_h_ = h;
+  last_dt_ = dt;
   double* values = system_.val.data();
   const int blocks = system_.blocks();
 #pragma omp parallel for schedule(static) if (blocks > 32 * kParallelRows)

@@ -50,6 +50,14 @@ enum class StepStatus {
   non_finite,     // the system or its solution had NaN/Inf; the state was left unchanged
 };
 
+// The mass a contact impulse sees at a vertex (Solver::contact_inverse_masses), between the lumped mass m
+// and the diagonal block A_ii; the exact one is 1 / (A⁻¹)_ii.
+enum class ContactMass {
+  lumped,    // m (1 + dt c)
+  diagonal,  // nᵀ A_ii n: the neighbours held where they are
+  one_ring,  // nᵀ (A_ii - Σ_j A_ij A_jj⁻¹ A_ji) n: the neighbours give way as if their own neighbours held
+};
+
 struct StepReport {
   StepStatus status = StepStatus::converged;
   int cg_iterations = 0;
@@ -96,6 +104,15 @@ class Solver {
   // Takes effect in the next step's mass matrix (wetting adds mass to nodes). m > 0.
   void set_node_mass(int i, double m);
   std::vector<double> inverse_masses() const;  // #V, 1/kg; 0 for pinned vertices
+  // Inverse masses for a contact impulse along each vertex's normal n within one window of length
+  // window_dt: 1 / nᵀ B n with B the mass the backward-Euler step gives the vertex against its neighbours,
+  // from the last step's Newton matrix A = M (1 + dt c) + window_dt² K (ContactMass). A coupler that moves
+  // the vertex by window_dt Δv with this mass charges the elastic energy of that move to the impulse (with
+  // the lumped mass the move stores about (ω dt)² times the kinetic energy the impulse gave: the added-mass
+  // instability of a light cloth under heavy water). 0 for pinned vertices; inverse_masses() before the
+  // first step and for ContactMass::lumped.
+  std::vector<double> contact_inverse_masses(double window_dt,
+                                             ContactMass model = ContactMass::one_ring) const;
 
   double kinetic_energy() const;    // J
   double potential_energy() const;  // elastic (membrane + bending) + gravity (-Σ m g·x), J
@@ -145,6 +162,8 @@ class Solver {
   Multigrid multigrid_;
   bool multigrid_stale_ = true;  // the hierarchy depends on the pins
   double multigrid_h_ = 0.0;     // h of the last multigrid update
+  double last_h_ = 0.0;          // h of the last step's system matrix (0: none yet)
+  double last_dt_ = 0.0;         // dt of the last step
   bool masses_changed_ = false;  // set_node_mass since the last multigrid update
   BlockJacobi jacobi_;
   PcgWorkspace workspace_;

@@ -1,0 +1,93 @@
+// A light cloth under heavy water stays cloth (issue 13, DESIGN §1 "Energy"): a 4 cm cube of water (512
+// particles of 1.25e-4 kg) dropped onto a corner-pinned 0.3 m cloth whose nodes weigh 43 (areal density 0.1)
+// or 215 (0.02) times less, end to end through `drench run` (bench/energy/drop_on_cloth.json), read back from
+// summary.json. The cloth publishes for each window the mass its backward-Euler step gives a node along its
+// normal (M + Δt² K with one ring of neighbours eliminated, Solver::contact_inverse_masses), so that the
+// coupler's impulse pays for the elastic energy its position correction stores. Positive control: the old response ("response": "lumped", the node masses)
+// blows the same cloth up. And the jet of examples/jet_on_cloth.json onto the light cloth. Each run under a
+// watchdog.
+#include <gtest/gtest.h>
+
+#include "drench_run.hpp"
+
+namespace drench::test {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+
+RunResult drop(const std::string& tag, const std::vector<std::string>& sets) {
+  return drench_run("bench/energy/drop_on_cloth.json", "cloth_drop_" + tag, sets, 120s);
+}
+
+
+TEST(ClothCouplingDrop, light_cloths_under_a_heavy_drop_stay_cloth_at_both_steps) {
+  Watchdog dog(300s, "drop onto light cloths");
+  for (const char* density : {"0.1", "0.02"}) {
+    for (const char* dt : {"0.001", "0.005"}) {
+      const std::string tag = std::string("a") + density + "_dt" + dt;
+      SCOPED_TRACE(tag);
+      const RunResult r = drop(
+          tag, {std::string("participants.cloth.areal_density=") + density, std::string("time.dt=") + dt});
+      ASSERT_TRUE(r.summary.is_object());
+      EXPECT_EQ(r.summary["leaks"], 0);
+      EXPECT_GT(r.summary["coupling"]["impacts"].get<long>() + r.summary["coupling"]["contacts"].get<long>(),
+                50)
+          << "the water must reach the cloth";
+      EXPECT_LE(figure(r, "cloth_stretch_max"), 1.3);
+      // At Δt 0.005 the reference fluid alone, dropped onto a static mesh, already throws particles above
+      // their start height (an unbounded ratio) and gains 50 % energy: speed and energy are the cloth's to
+      // answer for at Δt 0.001 only. Stretch measured 1.06-1.15 (lumped masses: 30-52).
+      // The speed bound at Δt 0.001 measured 1.24 (0.1) and 1.09 (0.02) with the fluid of commit 32807a5,
+      // whose drop onto a static mesh reaches 1.40 by itself; 1.36 and 1.24 with the DFSPH work in progress.
+      if (std::string(dt) == "0.001") {
+        EXPECT_LE(figure(r, "speed_bound_ratio_max"), 1.45);
+        EXPECT_LE(figure(r, "excess_relative_max"), 0.05);
+      }
+      fs::remove_all(r.out);
+    }
+  }
+}
+
+TEST(ClothCouplingDrop, heavy_cloth_is_no_worse) {
+  Watchdog dog(120s, "drop onto a heavy cloth");
+  const RunResult r = drop("heavy", {"participants.cloth.areal_density=1.0"});
+  ASSERT_TRUE(r.summary.is_object());
+  EXPECT_EQ(r.summary["leaks"], 0);
+  // With the lumped masses this cloth stretched 1.51 (speed ratio 1.02); measured here 1.24 (1.27).
+  EXPECT_LE(figure(r, "cloth_stretch_max"), 1.3);
+  EXPECT_LE(figure(r, "speed_bound_ratio_max"), 1.5);
+  EXPECT_LE(figure(r, "excess_relative_max"), 0.05);
+  fs::remove_all(r.out);
+}
+
+TEST(ClothCouplingDrop, lumped_response_blows_the_light_cloth_up_positive_control) {
+  Watchdog dog(120s, "drop onto a light cloth, lumped response");
+  const RunResult r = drop("lumped", {"participants.cloth.response=lumped", "time.end=0.15"});
+  ASSERT_TRUE(r.summary.is_object());
+  const auto& s = r.summary["energy"]["cloth_stretch_max"];
+  ASSERT_TRUE(s.is_number());
+  EXPECT_GT(s.get<double>(), 1.5) << "the lumped node masses must show the added-mass instability";
+  fs::remove_all(r.out);
+}
+
+// examples/jet_on_cloth.json with the default light cloth (its file says 1.0) for its whole 0.5 s: with the
+// lumped masses it stretched 20x and the coupler stalled in the fail-safe (251 of 500 windows in 200 s).
+TEST(ClothCouplingDrop, jet_onto_a_light_cloth_stays_cloth_for_half_a_second) {
+  Watchdog dog(150s, "jet onto a light cloth");
+  const RunResult r = drench_run("examples/jet_on_cloth.json", "cloth_jet", {"participants.cloth.areal_density=0.1"}, 140s);
+  ASSERT_TRUE(r.summary.is_object());
+  EXPECT_EQ(r.summary["windows"], 500);
+  EXPECT_EQ(r.summary["leaks"], 0);
+  EXPECT_LE(figure(r, "speed_bound_ratio_max"), 1.5);  // measured 1.29-1.35
+  EXPECT_LE(figure(r, "cloth_stretch_max"), 1.5);      // 1.26-1.27
+  EXPECT_LE(figure(r, "excess_relative_max"), 0.05);   // < 0
+  EXPECT_EQ(r.summary["coupling"]["failsafe_zones"], 0);
+  // p99 over median measured 2.5-3.4 (the issue asks 5); checked with room for a loaded machine.
+  const double median = r.summary["coupling"]["ms_per_window_median"].get<double>();
+  EXPECT_LE(r.summary["coupling"]["ms_per_window_p99"].get<double>(), 10 * median);
+  fs::remove_all(r.out);
+}
+
+}  // namespace
+}  // namespace drench::test

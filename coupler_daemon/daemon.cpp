@@ -64,6 +64,154 @@ void dump_window(const char* file, const std::vector<BodyView>& bodies, double d
   std::filesystem::rename(std::string(file) + ".tmp", file);
 }
 
+// The one mapping from transport errors to exit codes (daemon.hpp): bad data 2; a peer that refused, died,
+// stopped answering or aborted the session 3; our own SIGINT / SIGTERM 4; the operating system 5.
+int exit_code(const tr::TransportError& e) {
+  switch (e.kind) {
+    case tr::TransportError::Kind::bad_input:
+      return 2;
+    case tr::TransportError::Kind::aborted:
+      return g_stop ? 4 : 3;
+    case tr::TransportError::Kind::system:
+      return 5;
+    case tr::TransportError::Kind::refused:
+    case tr::TransportError::Kind::peer_died:
+    case tr::TransportError::Kind::timeout:
+      break;
+  }
+  return 3;
+}
+
+// The window loop's steps, in order: gather every participant's state, couple, keep what the verifier
+// needs, scatter the corrections (the participants go on with the next window), verify.
+class WindowLoop {
+ public:
+  WindowLoop(const scene::Scene& s, tr::CouplerLink& link, const std::vector<tr::Member>& members,
+             const std::vector<std::string>& names)
+      : link_(link),
+        members_(members),
+        names_(names),
+        dt_(s.time.dt),
+        n_(members.size()),
+        bodies_(n_),
+        snap_(n_),
+        wire_(n_),
+        final_bodies_(n_),
+        dump_(std::getenv("DRENCH_DUMP_WINDOW_INPUT")) {
+    CouplingParams coupling = s.coupling;
+    coupling.report_contacts = s.wetting.has_value();
+    coupler_.emplace(coupling);
+    std::vector<tr::Role> roles;
+    for (const tr::Member& m : members) roles.push_back(m.declaration.role);
+    if (s.wetting) wetting_.emplace(s, roles);
+  }
+
+  // Announces window k and reads every participant's state into bodies_. Returns why a state is bad
+  // (empty: all good). Time spent in the transport goes to busy_.
+  std::string gather(long k) {
+    link_.begin_window(tr::WindowInfo{static_cast<uint64_t>(k), k * dt_, dt_});
+    busy_ = 0;
+    size_t particles = 0;
+    for (size_t i = 0; i < n_; ++i) {
+      const tr::StateView v = link_.gather(i);
+      const auto t = Clock::now();
+      if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
+          !why.empty())
+        return why;
+      const size_t points = v.inv_mass.size();
+      bodies_[i].x0 = {reinterpret_cast<const Vec3*>(v.x0.data()), points};
+      bodies_[i].x1 = {reinterpret_cast<const Vec3*>(v.x1.data()), points};
+      bodies_[i].inv_mass = v.inv_mass;
+      const auto& tris = members_[i].declaration.triangles;
+      static_assert(sizeof(Tri) == sizeof(tris[0]));
+      bodies_[i].triangles = {reinterpret_cast<const Tri*>(tris.data()), tris.size()};
+      if (members_[i].declaration.role == tr::Role::fluid) particles += points;
+      busy_ += seconds_since(t);
+    }
+    particles_max_ = std::max(particles_max_, particles);
+    if (wetting_) wetting_->check_applied(bodies_);
+    return {};
+  }
+
+  // Runs the coupling library on the gathered window; its wall time goes to `seconds`.
+  const CouplingResult& couple(double& seconds) {
+    if (dump_) dump_window(dump_, bodies_, dt_);
+    const auto t = Clock::now();
+    result_ = coupler_->couple(bodies_, dt_);
+    seconds = seconds_since(t);
+    return result_;
+  }
+
+  // Copies what the verifier checks out of the transport's buffers, which the participants reuse as soon
+  // as they have their corrections: start positions, inverse masses and the final positions x0 + dt v'.
+  void keep_for_verifier() {
+    for (size_t i = 0; i < n_; ++i) {
+      snap_[i].x0.assign(bodies_[i].x0.begin(), bodies_[i].x0.end());
+      snap_[i].w.assign(bodies_[i].inv_mass.begin(), bodies_[i].inv_mass.end());
+      snap_[i].x_final.resize(bodies_[i].x0.size());
+      final_positions(bodies_[i], result_.corrections[i], dt_, snap_[i].x_final);
+      final_bodies_[i] = BodyView{snap_[i].x0, snap_[i].x_final, snap_[i].w, bodies_[i].triangles};
+    }
+  }
+
+  // Sends every participant its corrections (velocity records, then wetting's mass and drip records).
+  // Returns the window's transport time (gather and scatter), in microseconds.
+  double scatter() {
+    for (size_t i = 0; i < n_; ++i) {
+      wire_[i].resize(result_.corrections[i].size());
+      for (size_t c = 0; c < result_.corrections[i].size(); ++c) {
+        const Correction& x = result_.corrections[i][c];
+        wire_[i][c] = tr::WireCorrection{static_cast<uint32_t>(x.index),
+                                         static_cast<uint32_t>(tr::CorrectionKind::velocity),
+                                         {x.velocity[0], x.velocity[1], x.velocity[2]}};
+      }
+    }
+    if (wetting_) wetting_->run(bodies_, result_, dt_, wire_);  // appends the mass records
+    const auto t = Clock::now();
+    for (size_t i = 0; i < n_; ++i) link_.scatter(i, wire_[i]);
+    busy_ += seconds_since(t);
+    return 1e6 * busy_;
+  }
+
+  // Leaks of the window kept by keep_for_verifier, by the independent verifier.
+  long verify() { return verify_no_leaks(final_bodies_).leaks; }
+
+  size_t particles_max() const { return particles_max_; }
+  const std::optional<WettingStage>& wetting() const { return wetting_; }
+
+ private:
+  tr::CouplerLink& link_;
+  const std::vector<tr::Member>& members_;
+  const std::vector<std::string>& names_;
+  double dt_;
+  size_t n_;
+  std::optional<Coupler> coupler_;
+  std::optional<WettingStage> wetting_;
+  std::vector<BodyView> bodies_;
+  std::vector<Snapshot> snap_;
+  std::vector<std::vector<tr::WireCorrection>> wire_;
+  std::vector<BodyView> final_bodies_;
+  CouplingResult result_;
+  // For debugging the coupling library: every window's input, overwritten window by window.
+  const char* dump_;
+  double busy_ = 0;
+  size_t particles_max_ = 0;
+};
+
+// Waits for the scene's participants; returns why one may not take part (a wrong role), empty if none.
+std::string join(const scene::Scene& s, tr::CouplerLink& link, const std::vector<std::string>& names,
+                 long windows, std::vector<tr::Member>& members, size_t& cloth_triangles) {
+  members = link.accept(names, tr::Welcome{static_cast<uint64_t>(windows), 0.0, s.time.dt});
+  for (size_t i = 0; i < members.size(); ++i) {
+    const tr::Role want = role_of(s.participants[i].solver);
+    if (members[i].declaration.role != want)
+      return "participant '" + names[i] + "': field 'role' is " + tr::to_string(members[i].declaration.role) +
+             ", the scene's solver '" + s.participants[i].solver + "' needs " + tr::to_string(want);
+    if (want == tr::Role::cloth) cloth_triangles += members[i].declaration.triangles.size();
+  }
+  return {};
+}
+
 }  // namespace
 
 int run(const Options& o) {
@@ -80,7 +228,8 @@ int run(const Options& o) {
 
   tr::Deadlines d;
   d.join = std::chrono::milliseconds(o.join_timeout_ms ? o.join_timeout_ms : s.runtime.join_timeout_ms);
-  d.window = std::chrono::milliseconds(o.window_timeout_ms ? o.window_timeout_ms : s.runtime.window_timeout_ms);
+  d.window =
+      std::chrono::milliseconds(o.window_timeout_ms ? o.window_timeout_ms : s.runtime.window_timeout_ms);
   d.heartbeat = std::chrono::milliseconds(o.heartbeat_ms ? o.heartbeat_ms : s.runtime.heartbeat_ms);
   d.cancel = &g_stop;
 
@@ -91,122 +240,60 @@ int run(const Options& o) {
 
   std::unique_ptr<tr::CouplerLink> link;
   std::vector<tr::Member> members;
+  std::optional<WindowLoop> loop;
   RunStats stats;
-  std::optional<WettingStage> wetting;
   std::vector<double> transport_us;
   double verify_seconds = 0;
-  size_t particles_max = 0, cloth_triangles = 0;
+  size_t cloth_triangles = 0;
   std::string failure;
   int code = 0;
   const std::string transport_name = o.uri.rfind("dds://", 0) == 0 ? "dds" : "shm";
   try {
     link = tr::make_coupler_link(o.uri, d);
-    if (!o.quiet) std::cerr << "drench-coupler: session " << o.uri << ", waiting for " << names.size() << " participants\n";
-    members = link->accept(names, tr::Welcome{static_cast<uint64_t>(windows), 0.0, dt});
-    for (size_t i = 0; i < members.size(); ++i) {
-      const tr::Role want = role_of(s.participants[i].solver);
-      if (members[i].declaration.role != want) {
-        failure = "participant '" + names[i] + "': field 'role' is " + tr::to_string(members[i].declaration.role) +
-                  ", the scene's solver '" + s.participants[i].solver + "' needs " + tr::to_string(want);
-        code = 2;
-        link->finish(failure);
-        std::cerr << "drench-coupler: " << failure << "\n";
-        return code;
-      }
-      if (want == tr::Role::cloth) cloth_triangles += members[i].declaration.triangles.size();
+    if (!o.quiet)
+      std::cerr << "drench-coupler: session " << o.uri << ", waiting for " << names.size()
+                << " participants\n";
+    failure = join(s, *link, names, windows, members, cloth_triangles);
+    if (!failure.empty()) {
+      link->finish(failure);
+      std::cerr << "drench-coupler: " << failure << "\n";
+      return 2;
     }
-    if (!o.quiet) std::cerr << "drench-coupler: all participants joined; " << windows << " windows of " << dt << " s\n";
+    if (!o.quiet)
+      std::cerr << "drench-coupler: all participants joined; " << windows << " windows of " << dt << " s\n";
 
-    CouplingParams coupling = s.coupling;
-    coupling.report_contacts = s.wetting.has_value();
-    Coupler coupler(coupling);
-    const size_t n = members.size();
-    std::vector<tr::Role> roles;
-    for (const tr::Member& m : members) roles.push_back(m.declaration.role);
-    if (s.wetting) wetting.emplace(s, roles);
-    std::vector<BodyView> bodies(n);
-    std::vector<Snapshot> snap(n);
-    std::vector<std::vector<tr::WireCorrection>> wire(n);
-    std::vector<BodyView> final_bodies(n);
+    loop.emplace(s, *link, members, names);
     auto last_progress = Clock::now();
-    // For debugging the coupling library: every window's input, overwritten window by window.
-    const char* dump = std::getenv("DRENCH_DUMP_WINDOW_INPUT");
     for (long k = 0; k < windows; ++k) {
-      link->begin_window(tr::WindowInfo{static_cast<uint64_t>(k), k * dt, dt});
-      size_t particles = 0;
-      double busy = 0;
-      for (size_t i = 0; i < n; ++i) {
-        const tr::StateView v = link->gather(i);
-        const auto t = Clock::now();
-        if (std::string why = tr::check_state(names[i], members[i].declaration, v, static_cast<uint64_t>(k));
-            !why.empty()) {
-          failure = why;
-          code = 2;
-          break;
-        }
-        const size_t points = v.inv_mass.size();
-        bodies[i].x0 = {reinterpret_cast<const Vec3*>(v.x0.data()), points};
-        bodies[i].x1 = {reinterpret_cast<const Vec3*>(v.x1.data()), points};
-        bodies[i].inv_mass = v.inv_mass;
-        const auto& tris = members[i].declaration.triangles;
-        static_assert(sizeof(Tri) == sizeof(tris[0]));
-        bodies[i].triangles = {reinterpret_cast<const Tri*>(tris.data()), tris.size()};
-        if (members[i].declaration.role == tr::Role::fluid) particles += points;
-        busy += seconds_since(t);
+      failure = loop->gather(k);
+      if (!failure.empty()) {
+        code = 2;
+        break;
       }
-      if (code) break;
-      particles_max = std::max(particles_max, particles);
-      if (wetting) wetting->check_applied(bodies);
-
-      if (dump) dump_window(dump, bodies, dt);
-      const auto t_couple = Clock::now();
-      const CouplingResult r = coupler.couple(bodies, dt);
-      const double couple_s = seconds_since(t_couple);
-
-      long leaks = 0;
-      if (o.verify)
-        for (size_t i = 0; i < n; ++i) {
-          snap[i].x0.assign(bodies[i].x0.begin(), bodies[i].x0.end());
-          snap[i].w.assign(bodies[i].inv_mass.begin(), bodies[i].inv_mass.end());
-          snap[i].x_final.resize(bodies[i].x0.size());
-          final_positions(bodies[i], r.corrections[i], dt, snap[i].x_final);
-          final_bodies[i] = BodyView{snap[i].x0, snap[i].x_final, snap[i].w, bodies[i].triangles};
-        }
-      for (size_t i = 0; i < n; ++i) {
-        wire[i].resize(r.corrections[i].size());
-        for (size_t c = 0; c < r.corrections[i].size(); ++c) {
-          const Correction& x = r.corrections[i][c];
-          wire[i][c] = tr::WireCorrection{static_cast<uint32_t>(x.index), static_cast<uint32_t>(tr::CorrectionKind::velocity),
-                                          {x.velocity[0], x.velocity[1], x.velocity[2]}};
-        }
-      }
-      if (wetting) wetting->run(bodies, r, dt, wire);  // appends the mass records
-      const auto t_scatter = Clock::now();
-      for (size_t i = 0; i < n; ++i) link->scatter(i, wire[i]);
-      busy += seconds_since(t_scatter);
-      transport_us.push_back(1e6 * busy);
+      double couple_s = 0;
+      const CouplingResult& r = loop->couple(couple_s);
+      if (o.verify) loop->keep_for_verifier();
+      transport_us.push_back(loop->scatter());
       // The participants go on with the next window while the verifier checks this one.
+      long leaks = 0;
       if (o.verify) {
         const auto t_verify = Clock::now();
-        leaks = verify_no_leaks(final_bodies).leaks;
+        leaks = loop->verify();
         verify_seconds += seconds_since(t_verify);
         if (leaks && !o.quiet) std::cerr << "drench-coupler: window " << k << ": " << leaks << " leaks\n";
       }
       stats.add(r, couple_s, leaks);
       if (!o.progress.empty() && (seconds_since(last_progress) > 0.2 || k + 1 == windows)) {
-        write_json_atomically(o.progress, {{"window", k + 1}, {"windows", windows}, {"t", (k + 1) * dt},
-                                           {"leaks", stats.leaks()}});
+        write_json_atomically(
+            o.progress,
+            {{"window", k + 1}, {"windows", windows}, {"t", (k + 1) * dt}, {"leaks", stats.leaks()}});
         last_progress = Clock::now();
       }
     }
     link->finish(failure);
   } catch (const tr::TransportError& e) {
     failure = e.what();
-    code = e.kind == tr::TransportError::Kind::bad_input  ? 2
-           : e.kind == tr::TransportError::Kind::aborted ? (g_stop ? 4 : 3)
-           : e.kind == tr::TransportError::Kind::system  ? 5
-                                                          : 3;
-    if (e.kind == tr::TransportError::Kind::refused) code = 3;
+    code = exit_code(e);
     if (link) link->finish(failure);
   } catch (const std::exception& e) {
     failure = std::string("internal error: ") + e.what();
@@ -224,19 +311,19 @@ int run(const Options& o) {
     j["windows"] = stats.windows();
     j["simulated_time"] = double(stats.windows()) * dt;
     j["wall_seconds"] = seconds_since(started);
-    j["particles_max"] = particles_max;
+    j["particles_max"] = loop ? loop->particles_max() : 0;
     j["cloth_triangles"] = cloth_triangles;
     j["transport_us_per_window_median"] = transport_us.empty() ? 0.0 : transport_us[transport_us.size() / 2];
     j["verified"] = o.verify;
     j["verifier_seconds_total"] = verify_seconds;
-    if (wetting) j["wetting"] = wetting->summary();
+    if (loop && loop->wetting()) j["wetting"] = loop->wetting()->summary();
     j["exit_code"] = code;
     if (!failure.empty()) j["error"] = failure;
     write_json_atomically(o.summary, j);
   }
   if (!o.quiet && code == 0)
-    std::cerr << "drench-coupler: done, " << stats.windows() << " windows, " << stats.leaks() << " leaks, coupling "
-              << stats.percentile_ms(0.5) << " ms per window (median)\n";
+    std::cerr << "drench-coupler: done, " << stats.windows() << " windows, " << stats.leaks()
+              << " leaks, coupling " << stats.percentile_ms(0.5) << " ms per window (median)\n";
   return code;
 }
 

@@ -85,17 +85,17 @@ if [ "$mode" != report ]; then
   } >> "$exdir/meta.env"
 fi
 
-# What the pictures showed when looked at (run of 2026-12-12, END = 0.2); one line per picture. A new run
-# renders new pictures: look at them again and update these lines.
+# What the pictures showed when looked at (run of 2026-12-18, END = 0.2, light default cloth 0.1 kg/m²); one
+# line per picture. A new run renders new pictures: look at them again and update these lines.
 CAPTIONS=$(cat <<'EOC'
-example_jet_on_cloth.png: side view. The jet column (the regular lattice is freshly emitted water) lands on the cloth and spreads over it; the verifier counts no leaks. Looks wrong: the cloth is crumpled into large spiky facets hanging down to y = -0.09 m under the impact; its edges are stretched up to 10x and squashed to 0.06x their rest length (0.0054 m), and splashes reach 5.75 m/s, while the jet hits at about 2.3 m/s.
-example_leak_comparison_ccd_always.png: side view, ccd = always, h = 0.0002. No water passed the cloth (leaks 0), but the picture looks wrong: the water is splashed into a wide cloud (x from -0.48 to 0.47 m, up to y = 0.32 m, four times the height of the emitter at 0.08 m; speeds to 5.6 m/s against an impact speed of about 3.3 m/s), and the cloth under it is crumpled.
-example_leak_comparison_ccd_off.png: side view, ccd = off. The whole jet has gone straight through the cloth: the cloth is the nearly flat sheet at the top of the picture and the water column falls on below it (3086 particles left, the rest killed at y = -0.5; leaks 4411). This is the failure that CCD prevents.
-example_slip_comparison_free.png: side view, slip = free. The jet lands on the tilted cloth (pinned at its four corners, sagging), runs down the slope and drips off the low edge on the right.
-example_slip_comparison_noslip.png: side view, slip = no-slip. Hardly any different from free in this view: the same jet, the water again runs off the low edge; the particles on the cloth are slower (min speed 0.01 m/s against 0.26 m/s).
-example_slip_comparison_free_top.png: top view, slip = free. The water has spread over a wide patch, mostly down-slope (to the right), and 45 particles are past the cloth's low edge (x > 0.13 m).
-example_slip_comparison_noslip_top.png: top view, slip = no-slip. The difference shows better here: the water stays in a tighter patch round the impact point, with many nearly resting (dark blue) particles (90 % of the water below the jet within 0.073 m of the jet axis, against 0.106 m with free slip) and only 18 particles past the low edge (45 with free slip); no-slip residual 0.024 against 0.94. The median speed is about the same (1.6 m/s).
-example_v_shape.png: side view along the trough (z). The jet falls into the static V and pools at the apex. The particles drawn below the apex are not leaks: they have run out of the open ends of the trough (|z| > 0.15 m) and fall (checked on the frame: none is under the V planes within its extent); two particles were flung out to the upper left and right (x = +-0.185 m), and splashes reach 6.3 m/s against an impact speed of about 2.5 m/s.
+example_jet_on_cloth.png: side view. The jet column (the regular lattice is freshly emitted water) lands on the light cloth, which sags into a shallow V under it (edges at most 1.26x their rest length); the water spreads over the cloth and runs off its edges. Fastest particle 2.66 m/s, 1.2x its energy bound (the jet hits at about 2.3 m/s); no leaks.
+example_leak_comparison_ccd_always.png: side view, ccd = always, h = 0.0002. No water passed the cloth (leaks 0); the 3 m/s jet has spread into a broad layer over the whole cloth, which is hidden under it; fastest particle 3.62 m/s, 1.19x its energy bound.
+example_leak_comparison_ccd_off.png: side view, ccd = off. The whole jet has gone straight through the cloth: the cloth is the sheet at the top of the picture and the water column falls on below it (leaks 4387). This is the failure that CCD prevents.
+example_slip_comparison_free.png: side view, slip = free. The jet lands on the tilted cloth (pinned at its four corners, with a crease where the jet hits), runs down the slope and drips off the low edge on the right.
+example_slip_comparison_noslip.png: side view, slip = no-slip. Much the same in this view: the same jet, the water again runs off the low edge.
+example_slip_comparison_free_top.png: top view, slip = free. The water has spread over a wide patch, mostly down-slope (to the right), and many particles are past the cloth's low edge.
+example_slip_comparison_noslip_top.png: top view, slip = no-slip. The water stays in a tighter patch round the impact point with many nearly resting (dark blue) particles, and fewer particles are past the low edge; no-slip residual 0.021 against 0.97 with free slip.
+example_v_shape.png: side view along the trough (z). The jet falls into the static V and pools at the apex. The particles drawn below the apex are not leaks: they have run out of the open ends of the trough and fall. One particle flies up at 3.2 m/s to the upper right of the jet: particles squeezed into the apex line are pushed out along it up to 2x their energy bound at this step (bench/results/energy.md).
 EOC
 )
 export CAPTIONS
@@ -151,11 +151,14 @@ print("Columns: windows = coupling windows run; leaks = particles found on the w
       "of the sph (water) / cloth participant (a mesh participant has none); cloth steps not converged = "
       "`solvers.cloth.steps_not_converged` / `steps` (implicit cloth step whose CG stopped at its iteration cap); "
       "fail-safe = `coupling.failsafe_zones` (`failsafe_unresolved`); no-slip residual = `noslip_residual` (only meaningful for the slip rows); "
+      "speed/bound, cloth stretch, energy excess = the energy ledger (`energy.speed_bound_ratio_max` (`_p99`), `cloth_stretch_max`, "
+      "`excess_relative_max`; bench/results/energy.md says what they measure); "
       "wall s = `wall_seconds` of the whole run "
       "(for a run without summary.json: the time until it ended, in parentheses); exit = exit code of `drench run`.\n")
 print("| example | variant | dt | windows | particles max | leaks | min d/h | coupling ms/window median (p99) "
-      "| solver s sph / cloth | cloth steps not converged | fail-safe zones (unresolved) | no-slip residual | wall s | exit |")
-print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+      "| solver s sph / cloth | cloth steps not converged | fail-safe zones (unresolved) | no-slip residual "
+      "| speed/bound max (p99) | cloth stretch | energy excess | wall s | exit |")
+print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
 notes, surf = [], []
 for ex, variant, dt, d, rc, secs in runs:
     s = None
@@ -199,7 +202,7 @@ for ex, variant, dt, d, rc, secs in runs:
                      f"summary.json {'written' if s else 'not written'}. Last log lines:\n" +
                      "\n".join(tail))
     if s is None:
-        print(f"| {ex} | {variant or '–'} | {dt} | – | – | – | – | – | – | – | – | – | ({secs}) | {rc} |")
+        print(f"| {ex} | {variant or '–'} | {dt} | – | – | – | – | – | – | – | – | – | – | – | – | ({secs}) | {rc} |")
         continue
     sph = g(s, "solvers", "water", "solver_seconds")
     cl = g(s, "solvers", "cloth", "solver_seconds")
@@ -209,7 +212,11 @@ for ex, variant, dt, d, rc, secs in runs:
           f"{f(sph, '{:.1f}')} / {f(cl, '{:.1f}')} | "
           f"{f(g(s,'solvers','cloth','steps_not_converged'), '{}')} / {f(g(s,'solvers','cloth','steps'), '{}')} | "
           f"{f(g(s,'coupling','failsafe_zones'), '{}')} ({f(g(s,'coupling','failsafe_unresolved'), '{}')}) | "
-          f"{f(s.get('noslip_residual'))} | {f(s.get('wall_seconds'), '{:.1f}')} | {rc} |")
+          f"{f(s.get('noslip_residual'))} | "
+          f"{f(g(s,'energy','speed_bound_ratio_max'))} ({f(g(s,'energy','speed_bound_ratio_p99'))}) | "
+          f"{f(g(s,'energy','cloth_stretch_max'))} | "
+          f"{'–' if g(s,'energy','excess_relative_max') is None else '%.2g %%' % (100 * g(s,'energy','excess_relative_max'))} | "
+          f"{f(s.get('wall_seconds'), '{:.1f}')} | {rc} |")
     if "surface" in s:
         surf.append(f"| {ex} | {dt} | {g(s,'surface','frames')} | {g(s,'surface','intersections')} | "
                     f"{f(g(s,'surface','seconds_total'), '{:.1f}')} |")

@@ -26,15 +26,20 @@ struct RunResult {
 
 // `drench run SOURCE_DIR/scene --out TMP/drench_<tag>_<pid> --quiet --set ...`; a run past `limit` is killed
 // and fails the test, as does a non-zero exit code.
-inline RunResult drench_run(const std::string& scene, const std::string& tag, const std::vector<std::string>& sets,
+inline RunResult drench_run(const std::string& scene, const std::string& tag,
+                            const std::vector<std::string>& sets,
                             std::chrono::seconds limit = std::chrono::seconds(170)) {
   namespace fs = std::filesystem;
   RunResult r;
   r.out = fs::temp_directory_path() / ("drench_" + tag + "_" + std::to_string(getpid()));
   fs::remove_all(r.out);
   fs::create_directories(r.out);
-  std::vector<std::string> argv = {std::string(DRENCH_BIN_DIR) + "/drench", "run",
-                                   (fs::path(DRENCH_SOURCE_DIR) / scene).string(), "--out", r.out.string(), "--quiet"};
+  std::vector<std::string> argv = {std::string(DRENCH_BIN_DIR) + "/drench",
+                                   "run",
+                                   (fs::path(DRENCH_SOURCE_DIR) / scene).string(),
+                                   "--out",
+                                   r.out.string(),
+                                   "--quiet"};
   for (const auto& s : sets) argv.insert(argv.end(), {"--set", s});
   const auto t0 = std::chrono::steady_clock::now();
   Child c(argv, r.out / "drench_run.log");

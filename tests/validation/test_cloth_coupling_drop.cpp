@@ -3,9 +3,9 @@
 // or 215 (0.02) times less, end to end through `drench run` (bench/energy/drop_on_cloth.json), read back from
 // summary.json. The cloth publishes for each window the mass its backward-Euler step gives a node along its
 // normal (M + Δt² K with one ring of neighbours eliminated, Solver::contact_inverse_masses), so that the
-// coupler's impulse pays for the elastic energy its position correction stores. Positive control: the old response ("response": "lumped", the node masses)
-// blows the same cloth up. And the jet of examples/jet_on_cloth.json onto the light cloth. Each run under a
-// watchdog.
+// coupler's impulse pays for the elastic energy its position correction stores. Positive control: the old
+// response ("response": "lumped", the node masses) blows the same cloth up. And the jet of
+// examples/jet_on_cloth.json onto the light cloth. Each run under a watchdog.
 #include <gtest/gtest.h>
 
 #include "drench_run.hpp"
@@ -19,7 +19,6 @@ using namespace std::chrono_literals;
 RunResult drop(const std::string& tag, const std::vector<std::string>& sets) {
   return drench_run("bench/energy/drop_on_cloth.json", "cloth_drop_" + tag, sets, 120s);
 }
-
 
 TEST(ClothCouplingDrop, light_cloths_under_a_heavy_drop_stay_cloth_at_both_steps) {
   Watchdog dog(300s, "drop onto light cloths");
@@ -75,7 +74,8 @@ TEST(ClothCouplingDrop, lumped_response_blows_the_light_cloth_up_positive_contro
 // lumped masses it stretched 20x and the coupler stalled in the fail-safe (251 of 500 windows in 200 s).
 TEST(ClothCouplingDrop, jet_onto_a_light_cloth_stays_cloth_for_half_a_second) {
   Watchdog dog(150s, "jet onto a light cloth");
-  const RunResult r = drench_run("examples/jet_on_cloth.json", "cloth_jet", {"participants.cloth.areal_density=0.1"}, 140s);
+  const RunResult r =
+      drench_run("examples/jet_on_cloth.json", "cloth_jet", {"participants.cloth.areal_density=0.1"}, 140s);
   ASSERT_TRUE(r.summary.is_object());
   EXPECT_EQ(r.summary["windows"], 500);
   EXPECT_EQ(r.summary["leaks"], 0);

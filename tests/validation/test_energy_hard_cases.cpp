@@ -22,7 +22,8 @@ namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
 RunResult v_shape(const char* dt) {
-  RunResult r = drench_run("bench/energy/v_shape.json", std::string("energy_v_") + dt, {std::string("time.dt=") + dt, "time.end=0.25"});
+  RunResult r = drench_run("bench/energy/v_shape.json", std::string("energy_v_") + dt,
+                           {std::string("time.dt=") + dt, "time.end=0.25"});
   EXPECT_TRUE(r.summary.is_object());
   if (!r.summary.is_object()) return r;
   EXPECT_EQ(r.summary["leaks"], 0);
@@ -46,8 +47,8 @@ TEST(EnergyHardCases, jet_onto_a_static_v_at_large_steps_stays_within_its_energy
   fs::remove_all(small.out);
 }
 
-// Known failure: at Δt 0.001 single particles squeezed into the V's apex line are pushed out along it at up to
-// 2.0x the bound (p99 1.15; the fluid solver does not see the mesh, the coupler removes only the normal
+// Known failure: at Δt 0.001 single particles squeezed into the V's apex line are pushed out along it at up
+// to 2.0x the bound (p99 1.15; the fluid solver does not see the mesh, the coupler removes only the normal
 // components of the pressure impulse). bench/results/energy.md has the figures.
 TEST(EnergyHardCases, DISABLED_jet_onto_a_static_v_at_the_papers_step_fastest_particle) {
   Watchdog dog(200s, "jet onto a static V at dt 0.001");
@@ -59,7 +60,7 @@ TEST(EnergyHardCases, DISABLED_jet_onto_a_static_v_at_the_papers_step_fastest_pa
 TEST(EnergyHardCases, v_with_ccd_off_leaks_positive_control) {
   Watchdog dog(200s, "V with ccd off");
   const RunResult r = drench_run("bench/energy/v_shape.json", "energy_v_ccdoff",
-                           {"time.dt=0.005", "time.end=0.25", "coupling.ccd=off"});
+                                 {"time.dt=0.005", "time.end=0.25", "coupling.ccd=off"});
   ASSERT_TRUE(r.summary.is_object());
   EXPECT_GT(r.summary["leaks"].get<long>(), 0) << "the verifier must count what repulsion alone lets through";
   fs::remove_all(r.out);
@@ -74,7 +75,8 @@ TEST(EnergyHardCases, plate_driven_through_a_pool_throws_nothing_and_lets_nothin
   // collisions take energy out (the fastest particle: DISABLED_plate_..._fastest_particle below).
   EXPECT_LE(figure(r, "speed_bound_ratio_p99"), 3.0);
   EXPECT_LE(figure(r, "excess_relative_max"), 0.05);
-  EXPECT_GT(r.summary["coupling"]["impacts"].get<long>() + r.summary["coupling"]["contacts"].get<long>(), 100);
+  EXPECT_GT(r.summary["coupling"]["impacts"].get<long>() + r.summary["coupling"]["contacts"].get<long>(),
+            100);
   // The pool starts in front of the plate (x > 0 > plate): behind the plate, inside the pool's cross-section
   // (|y|, |z| < 0.05, the plate reaches 0.07), there must never be a particle in any frame.
   int frames = 0;

@@ -4,9 +4,9 @@
 // faster. The scene is the one of SPlisHSPlasH's peer run (../shared/data/peer-splishsplash/README.md: r max
 // 1.50, r p99 1.37 with its DFSPH) in a smaller container: radius 0.03 m, 1.5 m/s, disc at y = 0.15 m,
 // spacing 5 mm, no viscosity, windows of 1 ms, and its container [-0.3, 0, -0.3]..[0.3, 0.5, 0.3]. The test
-// runs 0.18 s: the impact (0.08 s on) and the spreading sheet until it reaches the side walls; where the sheet
-// hits the walls/floor corner (at ~0.19 s here, ~0.13 s in a 0.3 m box) particles are thrown up the wall
-// (r up to 3-4 with DFSPH): a known limitation, README.md, measured in bench/sph_bench.cpp over 0.3 s.
+// runs 0.18 s: the impact (0.08 s on) and the spreading sheet until it reaches the side walls; where the
+// sheet hits the walls/floor corner (at ~0.19 s here, ~0.13 s in a 0.3 m box) particles are thrown up the
+// wall (r up to 3-4 with DFSPH): a known limitation, README.md, measured in bench/sph_bench.cpp over 0.3 s.
 //
 // The 99th percentile is taken both over all particle-window samples and per window (the largest per-window
 // p99 of the run, the stricter of the two whenever the impact lasts only a few windows); both must stay
@@ -24,11 +24,11 @@ namespace drench::sph {
 namespace {
 
 struct JetFloor {
-  double r_max = 0;          // over the run
-  double r_p99_all = 0;      // 99th percentile over all particle-window samples
-  double r_p99_window = 0;   // largest per-window 99th percentile
-  double error_max = 0;      // largest mean density error of a window
-  double t_end = 0;          // simulated time reached
+  double r_max = 0;         // over the run
+  double r_p99_all = 0;     // 99th percentile over all particle-window samples
+  double r_p99_window = 0;  // largest per-window 99th percentile
+  double error_max = 0;     // largest mean density error of a window
+  double t_end = 0;         // simulated time reached
   std::size_t particles = 0;
   bool converged = true;
 };

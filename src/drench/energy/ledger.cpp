@@ -53,8 +53,13 @@ void SpeedBound::add(std::span<const Vec3> x, std::span<const Vec3> v) {
 }
 
 nlohmann::json SpeedBound::json() const {
-  auto figure = [&](double x) { return samples_ > 0 && std::isfinite(x) ? nlohmann::json(x) : nlohmann::json(); };
-  return {{"max", figure(max_)}, {"p99", figure(p99_)}, {"v_in", v_in_}, {"y_top", figure(y_top_)},
+  auto figure = [&](double x) {
+    return samples_ > 0 && std::isfinite(x) ? nlohmann::json(x) : nlohmann::json();
+  };
+  return {{"max", figure(max_)},
+          {"p99", figure(p99_)},
+          {"v_in", v_in_},
+          {"y_top", figure(y_top_)},
           {"samples", samples_}};
 }
 
@@ -71,9 +76,11 @@ std::vector<std::array<int, 2>> mesh_edges(std::span<const Tri> triangles) {
   return e;
 }
 
-double stretch_max(std::span<const Vec3> x, std::span<const std::array<int, 2>> edges, std::span<const double> rest) {
+double stretch_max(std::span<const Vec3> x, std::span<const std::array<int, 2>> edges,
+                   std::span<const double> rest) {
   double s = 0;
-  for (size_t k = 0; k < edges.size(); ++k) s = std::max(s, (x[edges[k][0]] - x[edges[k][1]]).norm() / rest[k]);
+  for (size_t k = 0; k < edges.size(); ++k)
+    s = std::max(s, (x[edges[k][0]] - x[edges[k][1]]).norm() / rest[k]);
   return s;
 }
 
@@ -84,7 +91,9 @@ std::vector<double> doubles(const nlohmann::json& j, const char* key) {
   for (const auto& x : j[key]) v.push_back(x.is_number() ? x.get<double>() : 0.0);
   return v;
 }
-double at(const std::vector<double>& s, size_t k) { return k < s.size() ? s[k] : (s.empty() ? 0.0 : s.back()); }
+double at(const std::vector<double>& s, size_t k) {
+  return k < s.size() ? s[k] : (s.empty() ? 0.0 : s.back());
+}
 }  // namespace
 
 Series Series::from_json(const nlohmann::json& j) {
@@ -95,7 +104,8 @@ Series Series::from_json(const nlohmann::json& j) {
   s.work_in = doubles(j, "work_in");
   s.work_out = doubles(j, "work_out");
   s.mass_in = doubles(j, "mass_in");
-  if (j.is_object() && j.contains("height_min") && j["height_min"].is_number()) s.height_min = j["height_min"];
+  if (j.is_object() && j.contains("height_min") && j["height_min"].is_number())
+    s.height_min = j["height_min"];
   return s;
 }
 
@@ -123,17 +133,21 @@ nlohmann::json combine_ledger(std::span<const Series> parts, const Vec3& g) {
     y_min = std::min(y_min, s.height_min);
   }
   if (!std::isfinite(y_min)) y_min = 0;
-  nlohmann::json out = {{"kinetic", nullptr}, {"potential", nullptr}, {"elastic", nullptr}, {"work_in", nullptr},
-                        {"excess_max", nullptr}, {"excess_relative_max", nullptr}, {"samples", n}};
+  nlohmann::json out = {{"kinetic", nullptr}, {"potential", nullptr},  {"elastic", nullptr},
+                        {"work_in", nullptr}, {"excess_max", nullptr}, {"excess_relative_max", nullptr},
+                        {"samples", n}};
   if (n == 0) return out;
   auto sum = [&](size_t k, auto member) {
     double t = 0;
     for (const Series& s : parts) t += at(s.*member, k);
     return t;
   };
-  auto total = [&](size_t k) { return sum(k, &Series::kinetic) + sum(k, &Series::potential) + sum(k, &Series::elastic); };
+  auto total = [&](size_t k) {
+    return sum(k, &Series::kinetic) + sum(k, &Series::potential) + sum(k, &Series::elastic);
+  };
   const double total0 = total(0), gn = g.norm();
-  double excess_max = n > 1 ? -std::numeric_limits<double>::infinity() : 0.0, relative_max = -std::numeric_limits<double>::infinity();
+  double excess_max = n > 1 ? -std::numeric_limits<double>::infinity() : 0.0,
+         relative_max = -std::numeric_limits<double>::infinity();
   for (size_t k = 1; k < n; ++k) {
     const double in = sum(k, &Series::work_in) - sum(0, &Series::work_in);
     const double excess = total(k) - total0 - in + (sum(k, &Series::work_out) - sum(0, &Series::work_out));

@@ -19,9 +19,9 @@ double height(const Vec3& x, const Vec3& g);
 double mechanical(const Vec3& x, const Vec3& v, double m, const Vec3& g);
 
 struct PointEnergy {
-  double kinetic = 0;    // Σ ½ m |v|² (J)
-  double potential = 0;  // Σ m |g| height(x) (J), datum height 0
-  double mass = 0;       // Σ m (kg)
+  double kinetic = 0;                                           // Σ ½ m |v|² (J)
+  double potential = 0;                                         // Σ m |g| height(x) (J), datum height 0
+  double mass = 0;                                              // Σ m (kg)
   double height_min = std::numeric_limits<double>::infinity();  // lowest height of a point (m)
   double total() const { return kinetic + potential; }
 };
@@ -59,13 +59,15 @@ class SpeedBound {
 // Edges of a triangle mesh, each once (i < j): #E pairs of vertex indices.
 std::vector<std::array<int, 2>> mesh_edges(std::span<const Tri> triangles);
 // The largest |x_i − x_j| / rest_ij over the edges; rest: #E rest lengths (> 0).
-double stretch_max(std::span<const Vec3> x, std::span<const std::array<int, 2>> edges, std::span<const double> rest);
+double stretch_max(std::span<const Vec3> x, std::span<const std::array<int, 2>> edges,
+                   std::span<const double> rest);
 
 // One participant's part of the ledger, one entry per sample: index 0 is the state before the first window,
 // index k + 1 the state after window k. Every series is optional (an empty vector is all zeros).
 struct Series {
   std::vector<double> kinetic, potential, elastic;  // J; potential with datum height 0
-  std::vector<double> work_in;   // J, cumulative: energy brought in up to this sample (emitters, moving meshes)
+  std::vector<double>
+      work_in;  // J, cumulative: energy brought in up to this sample (emitters, moving meshes)
   std::vector<double> work_out;  // J, cumulative: energy taken out by sinks (kill plane, absorption)
   std::vector<double> mass_in;   // kg, cumulative: the mass that ever was in the body up to this sample
   double height_min = std::numeric_limits<double>::infinity();  // lowest height any of its mass reached (m)

@@ -14,8 +14,8 @@ namespace drench::sph {
 // sum_k m[J[k]] W(|x - xp[J[k]]|) over the neighbour list J (xp: positions as 3 n doubles): the inner loop
 // of the PCISPH density, two neighbours at a time with SSE2 where available. Each term is the value of
 // CubicSpline::W bit for bit; the two lanes are summed separately (round-off differs from a sequential sum).
-inline double density_sum(const CubicSpline& kernel, const double* xp, const double* m, const std::uint32_t* J,
-                   std::uint32_t count, const Eigen::Vector3d& x) {
+inline double density_sum(const CubicSpline& kernel, const double* xp, const double* m,
+                          const std::uint32_t* J, std::uint32_t count, const Eigen::Vector3d& x) {
   const double inv_H = kernel.inv_support(), sigma = kernel.W0();
   std::uint32_t k = 0;
   double sum = 0;

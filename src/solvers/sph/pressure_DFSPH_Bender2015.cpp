@@ -4,8 +4,8 @@
 // (stiffness_, computed with the neighbour lists in solver.cpp) and warm-started from the last step.
 //
 // Differences from the papers (README.md): the unknown is a pressure p_i (Pa) in the symmetric term
-// a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b Psi_b (p_i + p_b) / rho0^2 grad W_ib (PCISPH's eq. 5,
-// Akinci 2012 walls with p_b the hydrostatic extrapolation of the constant-density solve, p_b = p_i in the
+// a_i = -sum_j m_j (p_i + p_j) / rho0^2 grad W_ij - sum_b Psi_b (p_i + p_b) / rho0^2 grad W_ib (PCISPH's eq.
+// 5, Akinci 2012 walls with p_b the hydrostatic extrapolation of the constant-density solve, p_b = p_i in the
 // divergence solve, capped at 2 p_i so that a wall never pushes a particle that has no pressure), whose
 // exact Jacobi diagonal is the factor; each iteration sets p_i = max(p_i + omega dp_i, 0) from the unclamped
 // residual (a projected, relaxed Jacobi step: pressure never pulls, a warm start that overshoots is undone,
@@ -34,7 +34,8 @@ void Solver::apply_pressure(double dt, const std::vector<Eigen::Vector3d>& base,
   for (std::int64_t i = 0; i < n; ++i) {
     const double qi = q[i];
     Eigen::Vector3d a = Eigen::Vector3d::Zero();
-    for_each_neighbour(i, [&](std::uint32_t j, const Eigen::Vector3d& g, double) { a -= (m_[j] * (qi + q[j])) * g; });
+    for_each_neighbour(
+        i, [&](std::uint32_t j, const Eigen::Vector3d& g, double) { a -= (m_[j] * (qi + q[j])) * g; });
     Eigen::Vector3d aw = Eigen::Vector3d::Zero();
     for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double hb) {
       const double qb = hydrostatic ? std::min(std::max(qi + hb, 0.0), 2.0 * qi) : qi;
@@ -97,7 +98,8 @@ void Solver::divergence_solve(double dt, StepReport& r) {
 Solver::JacobiResult Solver::constant_density_jacobi(double dt, const std::vector<Eigen::Vector3d>& base,
                                                      std::vector<double>& q, const std::vector<double>& start,
                                                      int min_iterations) {
-  // rho*_i = start_i + dt D rho_i / Dt (with the velocities base + dt a(q), in v_) -> rho0 where it is larger.
+  // rho*_i = start_i + dt D rho_i / Dt (with the velocities base + dt a(q), in v_) -> rho0 where it is
+  // larger.
   const std::int64_t n = static_cast<std::int64_t>(x_.size());
   const double rho0 = params_.density, omega = params_.dfsph_relaxation;
   q_next_.resize(n);
@@ -109,9 +111,8 @@ Solver::JacobiResult Solver::constant_density_jacobi(double dt, const std::vecto
     for (std::int64_t i = 0; i < n; ++i) {
       const Eigen::Vector3d vi = v_[i];
       double rate = 0;
-      for_each_neighbour(i, [&](std::uint32_t j, const Eigen::Vector3d& g, double) {
-        rate += m_[j] * (vi - v_[j]).dot(g);
-      });
+      for_each_neighbour(
+          i, [&](std::uint32_t j, const Eigen::Vector3d& g, double) { rate += m_[j] * (vi - v_[j]).dot(g); });
       Eigen::Vector3d gw = Eigen::Vector3d::Zero();
       for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double) { gw += psi_[b] * gb; });
       rate += vi.dot(gw);
@@ -174,8 +175,8 @@ void Solver::density_solve(double dt, StepReport& r) {
 #pragma omp parallel for schedule(static)
   for (std::int64_t i = 0; i < n; ++i)
     if (start[i] > rho0) start[i] = rho0 + beta * (start[i] - rho0);
-  const JacobiResult res =
-      constant_density_jacobi(dt, base, p_, start, std::min(params_.dfsph_min_iterations, params_.max_iterations));
+  const JacobiResult res = constant_density_jacobi(
+      dt, base, p_, start, std::min(params_.dfsph_min_iterations, params_.max_iterations));
   r.iterations = res.iterations;
   r.density_error = res.error;
   r.max_density_error = res.worst;

@@ -70,7 +70,7 @@ int main(int argc, char** argv) {
     p.declare(drench::Role::fluid, sph.size(), inv_mass);
     if (ctx.frames) write_frame(0, 0.0);
     sample(fluid_energy(), mass_initial);
-    long substeps = 0, iterations = 0, not_converged = 0, windows = 0;
+    long substeps = 0, iterations = 0, divergence_iterations = 0, not_converged = 0, windows = 0;
     size_t particles_max = 0;
     double density_error_max = 0, density_error_sum = 0, solver_seconds = 0;
     while (auto w = p.next_window()) {
@@ -110,6 +110,7 @@ int main(int argc, char** argv) {
       sample(fluid_energy(), mass_initial + mass_emitted);
       substeps += r.substeps;
       iterations += r.iterations;
+      divergence_iterations += r.divergence_iterations;
       not_converged += r.converged ? 0 : 1;
       density_error_max = std::max(density_error_max, r.density_error);
       density_error_sum += r.density_error;
@@ -122,7 +123,10 @@ int main(int argc, char** argv) {
     ctx.summary["windows"] = windows;
     ctx.summary["solver_seconds"] = solver_seconds;
     ctx.summary["substeps"] = substeps;
-    ctx.summary["pcisph_iterations_mean"] = substeps ? double(iterations) / double(substeps) : 0.0;
+    ctx.summary["pressure_solver"] = spec.pressure_solver;
+    // Per sub-step: the constant-density (DFSPH) or PCISPH iterations, and DFSPH's divergence-free ones.
+    ctx.summary["pressure_iterations_mean"] = substeps ? double(iterations) / double(substeps) : 0.0;
+    ctx.summary["divergence_iterations_mean"] = substeps ? double(divergence_iterations) / double(substeps) : 0.0;
     ctx.summary["density_error_max"] = density_error_max;
     ctx.summary["density_error_mean"] = windows ? density_error_sum / double(windows) : 0.0;
     ctx.summary["windows_not_converged"] = not_converged;

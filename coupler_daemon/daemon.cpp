@@ -212,6 +212,29 @@ std::string join(const scene::Scene& s, tr::CouplerLink& link, const std::vector
   return {};
 }
 
+// The deadlines: the command line's where given, else the scene's runtime block.
+tr::Deadlines deadlines(const Options& o, const scene::Scene& s) {
+  tr::Deadlines d;
+  d.join = std::chrono::milliseconds(o.join_timeout_ms ? o.join_timeout_ms : s.runtime.join_timeout_ms);
+  d.window =
+      std::chrono::milliseconds(o.window_timeout_ms ? o.window_timeout_ms : s.runtime.window_timeout_ms);
+  d.heartbeat = std::chrono::milliseconds(o.heartbeat_ms ? o.heartbeat_ms : s.runtime.heartbeat_ms);
+  d.cancel = &g_stop;
+  return d;
+}
+
+// The summary keys of how the run went: windows, transport time, verification, exit code and error.
+void add_run_figures(const Options& o, const RunStats& stats, std::vector<double> transport_us, double verify_seconds,
+                     int code, const std::string& failure, nlohmann::json& j) {
+  std::sort(transport_us.begin(), transport_us.end());
+  j["windows"] = stats.windows();
+  j["transport_us_per_window_median"] = transport_us.empty() ? 0.0 : transport_us[transport_us.size() / 2];
+  j["verified"] = o.verify;
+  j["verifier_seconds_total"] = verify_seconds;
+  j["exit_code"] = code;
+  if (!failure.empty()) j["error"] = failure;
+}
+
 }  // namespace
 
 int run(const Options& o) {
@@ -226,13 +249,7 @@ int run(const Options& o) {
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
 
-  tr::Deadlines d;
-  d.join = std::chrono::milliseconds(o.join_timeout_ms ? o.join_timeout_ms : s.runtime.join_timeout_ms);
-  d.window =
-      std::chrono::milliseconds(o.window_timeout_ms ? o.window_timeout_ms : s.runtime.window_timeout_ms);
-  d.heartbeat = std::chrono::milliseconds(o.heartbeat_ms ? o.heartbeat_ms : s.runtime.heartbeat_ms);
-  d.cancel = &g_stop;
-
+  const tr::Deadlines d = deadlines(o, s);
   std::vector<std::string> names;
   for (const auto& p : s.participants) names.push_back(p.name);
   const long windows = s.time.windows();
@@ -305,20 +322,14 @@ int run(const Options& o) {
 
   if (!o.summary.empty()) {
     nlohmann::json j = stats.json(s.coupling.thickness);
-    std::sort(transport_us.begin(), transport_us.end());
     j["scene"] = s.name;
     j["transport"] = transport_name;
-    j["windows"] = stats.windows();
     j["simulated_time"] = double(stats.windows()) * dt;
     j["wall_seconds"] = seconds_since(started);
     j["particles_max"] = loop ? loop->particles_max() : 0;
     j["cloth_triangles"] = cloth_triangles;
-    j["transport_us_per_window_median"] = transport_us.empty() ? 0.0 : transport_us[transport_us.size() / 2];
-    j["verified"] = o.verify;
-    j["verifier_seconds_total"] = verify_seconds;
     if (loop && loop->wetting()) j["wetting"] = loop->wetting()->summary();
-    j["exit_code"] = code;
-    if (!failure.empty()) j["error"] = failure;
+    add_run_figures(o, stats, transport_us, verify_seconds, code, failure, j);
     write_json_atomically(o.summary, j);
   }
   if (!o.quiet && code == 0)

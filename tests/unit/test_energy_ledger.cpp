@@ -99,6 +99,22 @@ TEST(Ledger, emitted_and_removed_energy_is_accounted) {
   EXPECT_NEAR(combine_ledger(p3, Vec3::Zero())["excess_max"].get<double>(), 0.3, 1e-12);
 }
 
+TEST(Ledger, samples_add_the_parts_up_window_by_window) {
+  // Two free-falling bodies: every sample's total is the start's (no excess); the second body's emitter adds
+  // 0.25 J at sample 3, which work_in books from then on.
+  Series a = free_fall(1.0, 0.5, 6, 0.01), b = free_fall(3.0, 0.2, 6, 0.01);
+  for (size_t k = 3; k < b.kinetic.size(); ++k) b.kinetic[k] += 0.25, b.work_in[k] = 0.25;
+  const std::vector<Series> parts = {a, b};
+  const std::vector<Sample> s = ledger_samples(parts);
+  ASSERT_EQ(s.size(), 6u);
+  for (size_t k = 0; k < s.size(); ++k) {
+    EXPECT_NEAR(s[k].kinetic, a.kinetic[k] + b.kinetic[k], 1e-15);
+    EXPECT_NEAR(s[k].excess, 0.0, 1e-12) << "sample " << k;
+    EXPECT_DOUBLE_EQ(s[k].work_in, k >= 3 ? 0.25 : 0.0);
+    EXPECT_DOUBLE_EQ(s[k].mass_in, 4.0);
+  }
+}
+
 TEST(Ledger, json_round_trip_and_empty_parts) {
   const Series s = free_fall(1.0, 0.5, 5, 0.01);
   const Series r = Series::from_json(s.to_json());

@@ -10,6 +10,8 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <fstream>
+#include <string>
 
 #include "drench/io/frames.hpp"
 #include "drench/io/obj.hpp"
@@ -96,6 +98,19 @@ TEST(EnergyHardCases, plate_driven_through_a_pool_throws_nothing_and_lets_nothin
     ++frames;
   }
   EXPECT_GE(frames, 5);
+  // energy.csv: the ledger window by window, its largest excess the summary's.
+  std::ifstream csv(r.out / "energy.csv");
+  std::string line;
+  std::getline(csv, line);
+  EXPECT_EQ(line, "windows_done,t,kinetic,potential,elastic,work_in,work_out,excess");
+  long rows = 0;
+  double excess_max = -INFINITY;
+  while (std::getline(csv, line)) {
+    const double excess = std::stod(line.substr(line.rfind(',') + 1));
+    if (rows++ > 0) excess_max = std::max(excess_max, excess);
+  }
+  EXPECT_EQ(rows, r.summary["windows"].get<long>() + 1);
+  EXPECT_NEAR(excess_max, figure(r, "excess_max"), 1e-9 * std::abs(figure(r, "excess_max")) + 1e-12);
   fs::remove_all(r.out);
 }
 

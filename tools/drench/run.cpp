@@ -183,8 +183,9 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
 }
 
 // The energy ledger of the whole run (DESIGN §1 "Energy"): every process's series added up, the moving
-// meshes' work from the coupler, the fluids' speed against their energy bound, the cloths' stretch.
-nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum) {
+// meshes' work from the coupler, the fluids' speed against their energy bound, the cloths' stretch; and
+// `csv`, one line per window of the totals, for plotting.
+nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, const fs::path& csv) {
   std::vector<energy::Series> parts;
   energy::Series meshes;
   if (sum.contains("kinematic_work")) meshes.work_in = sum["kinematic_work"].get<std::vector<double>>();
@@ -203,6 +204,15 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum) 
     if (j.contains("stretch_max")) larger(stretch, j["stretch_max"]);
   }
   nlohmann::json e = energy::combine_ledger(parts, s.gravity);
+  std::ofstream f(csv);
+  f.precision(10);
+  f << "windows_done,t,kinetic,potential,elastic,work_in,work_out,excess\n";
+  const std::vector<energy::Sample> samples = energy::ledger_samples(parts);
+  for (size_t k = 0; k < samples.size(); ++k) {
+    const energy::Sample& x = samples[k];
+    f << k << "," << static_cast<double>(k) * s.time.dt << "," << x.kinetic << ","
+      << x.potential << "," << x.elastic << "," << x.work_in << "," << x.work_out << "," << x.excess << "\n";
+  }
   e["speed_bound_ratio_max"] = speed_max;
   e["speed_bound_ratio_p99"] = speed_p99;
   e["cloth_stretch_max"] = stretch;
@@ -348,7 +358,7 @@ int run_scene(const RunOptions& o) {
     if (j.is_object()) j.erase("exit_code");
     sum["solvers"][p.name] = j.is_object() ? j : nlohmann::json::object();
   }
-  sum["energy"] = energy_summary(s, sum);
+  sum["energy"] = energy_summary(s, sum, out / "energy.csv");
   if (s.wetting) {
     // The fluid's books across processes: what the fluid solvers started with and emitted must be in their
     // particles now, behind their kill planes, or in the cloths' node masses (as the cloth solvers see them).

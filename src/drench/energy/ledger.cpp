@@ -121,46 +121,51 @@ void Series::add(double k, double p, double e, double in, double out, double m) 
   work_in.push_back(in), work_out.push_back(out), mass_in.push_back(m);
 }
 
-nlohmann::json combine_ledger(std::span<const Series> parts, const Vec3& g) {
+std::vector<Sample> ledger_samples(std::span<const Series> parts) {
   size_t n = 0;
   bool any = false;
-  double y_min = std::numeric_limits<double>::infinity();
   for (const Series& s : parts) {
     const size_t len = std::max({s.kinetic.size(), s.potential.size(), s.elastic.size(), s.work_in.size()});
     if (len == 0) continue;
     n = any ? std::min(n, len) : len;
     any = true;
-    y_min = std::min(y_min, s.height_min);
   }
+  std::vector<Sample> out(n);
+  for (size_t k = 0; k < n; ++k) {
+    Sample& x = out[k];
+    for (const Series& s : parts) {
+      x.kinetic += at(s.kinetic, k), x.potential += at(s.potential, k), x.elastic += at(s.elastic, k);
+      x.work_in += at(s.work_in, k) - at(s.work_in, 0), x.work_out += at(s.work_out, k) - at(s.work_out, 0);
+      x.mass_in += at(s.mass_in, k);
+    }
+    x.excess = x.total() - out[0].total() - x.work_in + x.work_out;
+  }
+  return out;
+}
+
+nlohmann::json combine_ledger(std::span<const Series> parts, const Vec3& g) {
+  const std::vector<Sample> samples = ledger_samples(parts);
+  double y_min = std::numeric_limits<double>::infinity();
+  for (const Series& s : parts) y_min = std::min(y_min, s.height_min);
   if (!std::isfinite(y_min)) y_min = 0;
-  nlohmann::json out = {{"kinetic", nullptr}, {"potential", nullptr},  {"elastic", nullptr},
-                        {"work_in", nullptr}, {"excess_max", nullptr}, {"excess_relative_max", nullptr},
-                        {"samples", n}};
-  if (n == 0) return out;
-  auto sum = [&](size_t k, auto member) {
-    double t = 0;
-    for (const Series& s : parts) t += at(s.*member, k);
-    return t;
-  };
-  auto total = [&](size_t k) {
-    return sum(k, &Series::kinetic) + sum(k, &Series::potential) + sum(k, &Series::elastic);
-  };
-  const double total0 = total(0), gn = g.norm();
-  double excess_max = n > 1 ? -std::numeric_limits<double>::infinity() : 0.0,
+  nlohmann::json out = {{"kinetic", nullptr},       {"potential", nullptr},  {"elastic", nullptr},
+                        {"work_in", nullptr},       {"excess_max", nullptr}, {"excess_relative_max", nullptr},
+                        {"samples", samples.size()}};
+  if (samples.empty()) return out;
+  const double total0 = samples[0].total(), gn = g.norm();
+  double excess_max = samples.size() > 1 ? -std::numeric_limits<double>::infinity() : 0.0,
          relative_max = -std::numeric_limits<double>::infinity();
-  for (size_t k = 1; k < n; ++k) {
-    const double in = sum(k, &Series::work_in) - sum(0, &Series::work_in);
-    const double excess = total(k) - total0 - in + (sum(k, &Series::work_out) - sum(0, &Series::work_out));
-    excess_max = std::max(excess_max, excess);
+  for (size_t k = 1; k < samples.size(); ++k) {
+    excess_max = std::max(excess_max, samples[k].excess);
     // What came in up to sample k, measured above the lowest height any mass reached.
-    const double came_in = total0 + in - gn * y_min * sum(k, &Series::mass_in);
-    if (came_in > 0) relative_max = std::max(relative_max, excess / came_in);
+    const double came_in = total0 + samples[k].work_in - gn * y_min * samples[k].mass_in;
+    if (came_in > 0) relative_max = std::max(relative_max, samples[k].excess / came_in);
   }
-  const size_t last = n - 1;
-  out["kinetic"] = sum(last, &Series::kinetic);
-  out["potential"] = sum(last, &Series::potential);
-  out["elastic"] = sum(last, &Series::elastic);
-  out["work_in"] = sum(last, &Series::work_in) - sum(0, &Series::work_in);
+  const Sample& last = samples.back();
+  out["kinetic"] = last.kinetic;
+  out["potential"] = last.potential;
+  out["elastic"] = last.elastic;
+  out["work_in"] = last.work_in;
   out["excess_max"] = excess_max;
   if (std::isfinite(relative_max)) out["excess_relative_max"] = relative_max;
   return out;

@@ -77,11 +77,19 @@ struct Series {
   void add(double kinetic, double potential, double elastic, double work_in, double work_out, double mass_in);
 };
 
-// Adds every part up sample by sample and returns the `energy` block of summary.json (DESIGN §5):
-// kinetic, potential, elastic (the last sample's totals, potential above the lowest height any mass reached),
-// work_in (J), excess_max = max over samples of total − total₀ − work_in + work_out (J; ≤ 0 when no energy
-// entered), excess_relative_max (excess_max / the energy that came in, measured above that lowest height;
-// null when none came in), and samples. Speed and stretch figures are the callers' to add.
+// The parts added up, one entry per sample: energies (J), what came in and went out since sample 0 (J), the
+// mass that ever was in (kg), and excess = total − total₀ − work_in + work_out (J).
+struct Sample {
+  double kinetic = 0, potential = 0, elastic = 0, work_in = 0, work_out = 0, mass_in = 0, excess = 0;
+  double total() const { return kinetic + potential + elastic; }
+};
+std::vector<Sample> ledger_samples(std::span<const Series> parts);
+
+// Adds every part up sample by sample (ledger_samples) and returns the `energy` block of summary.json (DESIGN
+// §5): kinetic, potential, elastic (the last sample's totals, potential above the lowest height any mass
+// reached), work_in (J), excess_max = max over samples of total − total₀ − work_in + work_out (J; ≤ 0 when no
+// energy entered), excess_relative_max (excess_max / the energy that came in, measured above that lowest
+// height; null when none came in), and samples. Speed and stretch figures are the callers' to add.
 nlohmann::json combine_ledger(std::span<const Series> parts, const Vec3& g);
 
 }  // namespace drench::energy

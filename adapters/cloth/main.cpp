@@ -69,6 +69,11 @@ int main(int argc, char** argv) {
                                                               : ContactMass::one_ring;
     double contact_mass_ratio_max = 1, contact_mass_ratio_sum = 0;
     long contact_mass_samples = 0;
+    // The coupler conserves momentum with the published masses; the cloth's own change is Σ m Δv. Their
+    // difference over the published impulses, Σ |m_pub Δv|, per window: what the cloth did not take.
+    std::vector<Eigen::Vector3d> v_candidate(n);
+    std::vector<double> published(n);
+    double momentum_deficit_max = 0, deficit_sum = 0, impulse_sum = 0;
     while (auto w = p.next_window()) {
       drench::State s = p.state(n);
       const drench::cloth::WindowReport r =
@@ -77,6 +82,8 @@ int main(int argc, char** argv) {
             // Node masses may change (wetting); the stiffness is the candidate step's.
             const std::vector<double> inv = cloth.contact_inverse_masses(w->dt, contact_mass);
             std::copy(inv.begin(), inv.end(), s.inv_mass.begin());
+            std::copy(cloth.velocities().begin(), cloth.velocities().end(), v_candidate.begin());
+            for (size_t i = 0; i < n; ++i) published[i] = inv[i] > 0 ? 1.0 / inv[i] : 0.0;
             for (size_t i = 0; i < n; ++i) {
               if (!(inv[i] > 0)) continue;
               const double ratio = 1.0 / (inv[i] * cloth.node_masses()[i]);
@@ -86,6 +93,18 @@ int main(int argc, char** argv) {
             }
             return report;
           });
+      {
+        Eigen::Vector3d deficit = Eigen::Vector3d::Zero();
+        double impulses = 0;
+        for (size_t i = 0; i < n; ++i) {
+          const Eigen::Vector3d dv = cloth.velocities()[i] - v_candidate[i];
+          deficit += (published[i] - cloth.node_masses()[i]) * dv;
+          impulses += published[i] * dv.norm();
+        }
+        if (impulses > 0) momentum_deficit_max = std::max(momentum_deficit_max, deficit.norm() / impulses);
+        deficit_sum += deficit.norm();
+        impulse_sum += impulses;
+      }
       for (const drench::MassChange& c : p.mass_changes()) {
         const int i = static_cast<int>(c.index);
         const double dm = c.mass - cloth.node_masses()[i];
@@ -117,6 +136,8 @@ int main(int argc, char** argv) {
     // The published contact masses over the node masses (1 for "lumped").
     ctx.summary["response"] = response;
     ctx.summary["contact_mass_ratio_max"] = contact_mass_ratio_max;
+    ctx.summary["momentum_deficit_max"] = momentum_deficit_max;
+    ctx.summary["momentum_deficit_mean"] = impulse_sum > 0 ? deficit_sum / impulse_sum : 0.0;
     ctx.summary["contact_mass_ratio_mean"] =
         contact_mass_samples ? contact_mass_ratio_sum / double(contact_mass_samples) : 1.0;
     if (ctx.scene.wetting) {

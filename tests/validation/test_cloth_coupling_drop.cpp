@@ -34,6 +34,10 @@ TEST(ClothCouplingDrop, light_cloths_under_a_heavy_drop_stay_cloth_at_both_steps
                 50)
           << "the water must reach the cloth";
       EXPECT_LE(figure(r, "cloth_stretch_max"), 1.3);
+      // The price of the published masses, reported (README): the coupler's impulses move a touched node by
+      // J / m_pub, so the cloth takes only m / m_pub of their momentum (measured 3-5 %); the figure counts
+      // it.
+      EXPECT_GT(r.summary["solvers"]["cloth"]["momentum_deficit_mean"].get<double>(), 0.5);
       // At Δt 0.005 the reference fluid alone, dropped onto a static mesh, already throws particles above
       // their start height (an unbounded ratio) and gains 50 % energy: speed and energy are the cloth's to
       // answer for at Δt 0.001 only. Stretch measured 1.06-1.15 (lumped masses: 30-52).
@@ -67,6 +71,8 @@ TEST(ClothCouplingDrop, lumped_response_blows_the_light_cloth_up_positive_contro
   const auto& s = r.summary["energy"]["cloth_stretch_max"];
   ASSERT_TRUE(s.is_number());
   EXPECT_GT(s.get<double>(), 1.5) << "the lumped node masses must show the added-mass instability";
+  // With the node masses the cloth takes every impulse the coupler gives it.
+  EXPECT_LE(r.summary["solvers"]["cloth"]["momentum_deficit_max"].get<double>(), 1e-9);
   fs::remove_all(r.out);
 }
 

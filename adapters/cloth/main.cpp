@@ -83,10 +83,10 @@ int main(int argc, char** argv) {
             const std::vector<double> inv = cloth.contact_inverse_masses(w->dt, contact_mass);
             std::copy(inv.begin(), inv.end(), s.inv_mass.begin());
             std::copy(cloth.velocities().begin(), cloth.velocities().end(), v_candidate.begin());
-            for (size_t i = 0; i < n; ++i) published[i] = inv[i] > 0 ? 1.0 / inv[i] : 0.0;
             for (size_t i = 0; i < n; ++i) {
+              published[i] = inv[i] > 0 ? 1.0 / inv[i] : 0.0;
               if (!(inv[i] > 0)) continue;
-              const double ratio = 1.0 / (inv[i] * cloth.node_masses()[i]);
+              const double ratio = published[i] / cloth.node_masses()[i];
               contact_mass_ratio_max = std::max(contact_mass_ratio_max, ratio);
               contact_mass_ratio_sum += ratio;
               ++contact_mass_samples;

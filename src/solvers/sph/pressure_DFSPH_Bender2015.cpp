@@ -26,6 +26,16 @@ constexpr int kDivergenceMinIterations = 1;  // (the papers' value)
 
 }  // namespace
 
+double Solver::density_rate(std::int64_t i) const {
+  const Eigen::Vector3d vi = v_[i];
+  double rate = 0;
+  for_each_neighbour(
+      i, [&](std::uint32_t j, const Eigen::Vector3d& g, double) { rate += m_[j] * (vi - v_[j]).dot(g); });
+  Eigen::Vector3d gw = Eigen::Vector3d::Zero();
+  for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double) { gw += psi_[b] * gb; });
+  return rate + vi.dot(gw);
+}
+
 void Solver::apply_pressure(double dt, const std::vector<Eigen::Vector3d>& base, const std::vector<double>& q,
                             bool hydrostatic) {
   const double ci = 1.0 / (params_.density * params_.density);
@@ -69,16 +79,7 @@ void Solver::divergence_solve(double dt, StepReport& r) {
     double growth = 0;
 #pragma omp parallel for schedule(static) reduction(+ : growth)
     for (std::int64_t i = 0; i < n; ++i) {
-      double rate = 0;
-      if (count_[i] + bcount_[i] >= kDivergenceMinNeighbours) {
-        const Eigen::Vector3d vi = v_[i];
-        for_each_neighbour(i, [&](std::uint32_t j, const Eigen::Vector3d& g, double) {
-          rate += m_[j] * (vi - v_[j]).dot(g);
-        });
-        Eigen::Vector3d gw = Eigen::Vector3d::Zero();
-        for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double) { gw += psi_[b] * gb; });
-        rate += vi.dot(gw);
-      }
+      const double rate = count_[i] + bcount_[i] >= kDivergenceMinNeighbours ? density_rate(i) : 0.0;
       growth += std::max(rate, 0.0);
       q_next_[i] = std::max(p_div_[i] + (omega * stiffness_[i] * dt) * rate, 0.0);
     }
@@ -109,14 +110,7 @@ Solver::JacobiResult Solver::constant_density_jacobi(double dt, const std::vecto
     double compression = 0, worst = 0;
 #pragma omp parallel for schedule(static) reduction(+ : compression) reduction(max : worst)
     for (std::int64_t i = 0; i < n; ++i) {
-      const Eigen::Vector3d vi = v_[i];
-      double rate = 0;
-      for_each_neighbour(
-          i, [&](std::uint32_t j, const Eigen::Vector3d& g, double) { rate += m_[j] * (vi - v_[j]).dot(g); });
-      Eigen::Vector3d gw = Eigen::Vector3d::Zero();
-      for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double) { gw += psi_[b] * gb; });
-      rate += vi.dot(gw);
-      const double e = start[i] + dt * rate - rho0;
+      const double e = start[i] + dt * density_rate(i) - rho0;
       compression += std::max(e, 0.0);
       worst = std::max(worst, e);
       q_next_[i] = std::max(q[i] + omega * stiffness_[i] * e, 0.0);

@@ -212,6 +212,8 @@ class Solver {
   // constant-density solve on v_ (after them).
   void divergence_solve(double dt, StepReport& r);
   void density_solve(double dt, StepReport& r);
+  // D rho_i / Dt at the velocities v_: sum_j m_j (v_i - v_j) . grad W_ij + v_i . sum_b Psi_b grad W_ib.
+  double density_rate(std::int64_t i) const;
   struct JacobiResult {
     int iterations = 0;
     double error = 0, worst = 0;  // mean and largest relative compression of the last residual

@@ -203,11 +203,11 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
     }
     if (j.contains("stretch_max")) larger(stretch, j["stretch_max"]);
   }
-  nlohmann::json e = energy::combine_ledger(parts, s.gravity);
+  const std::vector<energy::Sample> samples = energy::ledger_samples(parts);
+  nlohmann::json e = energy::combine_ledger(parts, samples, s.gravity);
   std::ofstream f(csv);
   f.precision(10);
   f << "windows_done,t,kinetic,potential,elastic,work_in,work_out,excess\n";
-  const std::vector<energy::Sample> samples = energy::ledger_samples(parts);
   for (size_t k = 0; k < samples.size(); ++k) {
     const energy::Sample& x = samples[k];
     f << k << "," << static_cast<double>(k) * s.time.dt << "," << x.kinetic << ","

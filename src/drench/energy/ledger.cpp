@@ -144,7 +144,10 @@ std::vector<Sample> ledger_samples(std::span<const Series> parts) {
 }
 
 nlohmann::json combine_ledger(std::span<const Series> parts, const Vec3& g) {
-  const std::vector<Sample> samples = ledger_samples(parts);
+  return combine_ledger(parts, ledger_samples(parts), g);
+}
+
+nlohmann::json combine_ledger(std::span<const Series> parts, std::span<const Sample> samples, const Vec3& g) {
   double y_min = std::numeric_limits<double>::infinity();
   for (const Series& s : parts) y_min = std::min(y_min, s.height_min);
   if (!std::isfinite(y_min)) y_min = 0;

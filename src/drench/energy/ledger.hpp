@@ -91,5 +91,7 @@ std::vector<Sample> ledger_samples(std::span<const Series> parts);
 // energy entered), excess_relative_max (excess_max / the energy that came in, measured above that lowest
 // height; null when none came in), and samples. Speed and stretch figures are the callers' to add.
 nlohmann::json combine_ledger(std::span<const Series> parts, const Vec3& g);
+// The same from samples = ledger_samples(parts) already at hand.
+nlohmann::json combine_ledger(std::span<const Series> parts, std::span<const Sample> samples, const Vec3& g);
 
 }  // namespace drench::energy

@@ -1,3 +1,3 @@
 # drench-coupler: the coupling daemon. Owns a session, runs windows in lockstep over a transport.
-add_executable(drench-coupler main.cpp daemon.cpp wetting_stage.cpp)
+add_executable(drench-coupler main.cpp daemon.cpp implicit.cpp wetting_stage.cpp)
 target_link_libraries(drench-coupler PRIVATE drench_core drench_transport CLI11::CLI11 nlohmann_json::nlohmann_json)

@@ -12,6 +12,7 @@
 #include "drench/coupling/run_stats.hpp"
 #include "drench/scene/scene.hpp"
 #include "drench/transport/link.hpp"
+#include "implicit.hpp"
 #include "wetting_stage.hpp"
 
 namespace drench::daemon {
@@ -102,8 +103,14 @@ class WindowLoop {
     coupling.report_contacts = s.wetting.has_value();
     coupler_.emplace(coupling);
     std::vector<tr::Role> roles;
-    for (const tr::Member& m : members) roles.push_back(m.declaration.role);
+    std::vector<char> repeats;
+    for (const tr::Member& m : members) {
+      roles.push_back(m.declaration.role);
+      repeats.push_back(m.declaration.repeats && m.declaration.role != tr::Role::fluid);
+    }
     if (s.wetting) wetting_.emplace(s, roles);
+    implicit_.emplace(s.scheme, repeats);
+    zero_w_.resize(n_);
   }
 
   // Announces window k and reads every participant's state into bodies_. Returns why a state is bad
@@ -118,29 +125,51 @@ class WindowLoop {
       if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
           !why.empty())
         return why;
-      const size_t points = v.inv_mass.size();
-      bodies_[i].x0 = {reinterpret_cast<const Vec3*>(v.x0.data()), points};
-      bodies_[i].x1 = {reinterpret_cast<const Vec3*>(v.x1.data()), points};
-      bodies_[i].inv_mass = v.inv_mass;
-      const auto& tris = members_[i].declaration.triangles;
-      static_assert(sizeof(Tri) == sizeof(tris[0]));
-      bodies_[i].triangles = {reinterpret_cast<const Tri*>(tris.data()), tris.size()};
-      if (members_[i].declaration.role == tr::Role::fluid) particles += points;
+      take_state(i, v);
+      if (members_[i].declaration.role == tr::Role::fluid) particles += v.inv_mass.size();
       busy_ += seconds_since(t);
     }
     particles_max_ = std::max(particles_max_, particles);
     if (wetting_) wetting_->check_applied(bodies_);
+    if (implicit_->active()) {
+      std::vector<size_t> points(n_);
+      for (size_t i = 0; i < n_; ++i) points[i] = bodies_[i].x0.size();
+      implicit_->begin(points);
+    }
     return {};
   }
 
-  // Runs the coupling library on the gathered window; its wall time goes to `seconds`.
-  const CouplingResult& couple(double& seconds) {
-    if (dump_) dump_window(dump_, bodies_, dt_);
-    const auto t = Clock::now();
-    result_ = coupler_->couple(bodies_, dt_);
-    seconds = seconds_since(t);
-    return result_;
+  // Runs the coupling library on the gathered window, repeating it for the participants that repeat
+  // (implicit scheme) until their impulses converge; the wall time of every pass goes to `seconds`.
+  // Returns why a repeated state is bad (empty: all good).
+  std::string couple(long k, double& seconds) {
+    seconds = 0;
+    for (;;) {
+      couple_once(seconds);
+      if (!implicit_->active() || implicit_->next(result_)) break;
+      for (size_t i = 0; i < n_; ++i) {
+        if (!implicit_->repeats(i)) continue;
+        wire_[i].clear();
+        for (const Reaction& x : implicit_->impulses(i))
+          wire_[i].push_back(tr::WireCorrection{static_cast<uint32_t>(x.index),
+                                                static_cast<uint32_t>(tr::CorrectionKind::impulse),
+                                                {x.impulse[0], x.impulse[1], x.impulse[2]}});
+        const auto t = Clock::now();
+        link_.scatter(i, wire_[i], static_cast<uint32_t>(implicit_->pass()));
+        const tr::StateView v = link_.gather(i);
+        busy_ += seconds_since(t);
+        if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
+            !why.empty())
+          return why;
+        take_state(i, v);
+      }
+    }
+    if (implicit_->active())
+      result_.stats.kinematic_work -= implicit_->kinematic_work_of_repeating(result_, bodies_, dt_);
+    return {};
   }
+
+  const CouplingResult& result() const { return result_; }
 
   // Copies what the verifier checks out of the transport's buffers, which the participants reuse as soon
   // as they have their corrections: start positions, inverse masses and the final positions x0 + dt v'.
@@ -178,8 +207,31 @@ class WindowLoop {
 
   size_t particles_max() const { return particles_max_; }
   const std::optional<WettingStage>& wetting() const { return wetting_; }
+  const ImplicitIteration& implicit() const { return *implicit_; }
 
  private:
+  // Points bodies_[i] at member i's state; a body that repeats is coupled as kinematic (inverse mass 0).
+  void take_state(size_t i, const tr::StateView& v) {
+    const size_t points = v.inv_mass.size();
+    bodies_[i].x0 = {reinterpret_cast<const Vec3*>(v.x0.data()), points};
+    bodies_[i].x1 = {reinterpret_cast<const Vec3*>(v.x1.data()), points};
+    bodies_[i].inv_mass = v.inv_mass;
+    if (implicit_->active() && implicit_->repeats(i)) {
+      zero_w_[i].assign(points, 0.0);
+      bodies_[i].inv_mass = zero_w_[i];
+    }
+    const auto& tris = members_[i].declaration.triangles;
+    static_assert(sizeof(Tri) == sizeof(tris[0]));
+    bodies_[i].triangles = {reinterpret_cast<const Tri*>(tris.data()), tris.size()};
+  }
+
+  void couple_once(double& seconds) {
+    if (dump_) dump_window(dump_, bodies_, dt_);
+    const auto t = Clock::now();
+    result_ = coupler_->couple(bodies_, dt_);
+    seconds += seconds_since(t);
+  }
+
   tr::CouplerLink& link_;
   const std::vector<tr::Member>& members_;
   const std::vector<std::string>& names_;
@@ -187,6 +239,8 @@ class WindowLoop {
   size_t n_;
   std::optional<Coupler> coupler_;
   std::optional<WettingStage> wetting_;
+  std::optional<ImplicitIteration> implicit_;
+  std::vector<std::vector<double>> zero_w_;  // inverse masses 0 for the bodies that repeat
   std::vector<BodyView> bodies_;
   std::vector<Snapshot> snap_;
   std::vector<std::vector<tr::WireCorrection>> wire_;
@@ -288,7 +342,12 @@ int run(const Options& o) {
         break;
       }
       double couple_s = 0;
-      const CouplingResult& r = loop->couple(couple_s);
+      failure = loop->couple(k, couple_s);
+      if (!failure.empty()) {
+        code = 2;
+        break;
+      }
+      const CouplingResult& r = loop->result();
       if (o.verify) loop->keep_for_verifier();
       transport_us.push_back(loop->scatter());
       // The participants go on with the next window while the verifier checks this one.
@@ -329,6 +388,7 @@ int run(const Options& o) {
     j["particles_max"] = loop ? loop->particles_max() : 0;
     j["cloth_triangles"] = cloth_triangles;
     if (loop && loop->wetting()) j["wetting"] = loop->wetting()->summary();
+    if (loop) j["coupling"]["implicit"] = loop->implicit().summary();
     add_run_figures(o, stats, transport_us, verify_seconds, code, failure, j);
     write_json_atomically(o.summary, j);
   }

@@ -45,6 +45,11 @@ drench_participant* drench_connect(const char* name, const char* uri) {
 
 int drench_declare(drench_participant* p, int role, uint64_t points, const double* inv_mass,
                    const int32_t* triangles, uint64_t n_triangles) {
+  return drench_declare_repeating(p, role, points, inv_mass, triangles, n_triangles, 0);
+}
+
+int drench_declare_repeating(drench_participant* p, int role, uint64_t points, const double* inv_mass,
+                             const int32_t* triangles, uint64_t n_triangles, int repeats) {
   if (!p || (!inv_mass && points) || (!triangles && n_triangles)) {
     last_error = "drench_declare: NULL argument";
     return DRENCH_ERROR;
@@ -58,7 +63,7 @@ int drench_declare(drench_participant* p, int role, uint64_t points, const doubl
                                         : drench::Role::kinematic;
   return guarded([&] {
     p->cpp.declare(r, points, {inv_mass, points},
-                   {reinterpret_cast<const std::array<int32_t, 3>*>(triangles), n_triangles});
+                   {reinterpret_cast<const std::array<int32_t, 3>*>(triangles), n_triangles}, repeats != 0);
   });
 }
 
@@ -77,7 +82,7 @@ int drench_next_window(drench_participant* p, drench_window* w) {
       finished = true;
       return;
     }
-    *w = drench_window{next->index, next->t, next->dt};
+    *w = drench_window{next->index, next->t, next->dt, next->iteration};
   });
   return rc == DRENCH_OK && finished ? DRENCH_FINISHED : rc;
 }

@@ -36,6 +36,8 @@ struct Participant::Impl {
   tr::StateBuffers buffers;
   std::vector<MassChange> mass_changes;
   std::vector<Emission> emitted;
+  uint32_t repeat = 0;  // the repeat the last corrections asked for
+  std::span<const CorrectionRecord> last;  // the last advance's records
 
   template <class F>
   auto guarded(F f) {
@@ -69,7 +71,7 @@ Participant::~Participant() {
 }
 
 void Participant::declare(Role role, size_t points, std::span<const double> inv_mass,
-                          std::span<const std::array<int32_t, 3>> triangles) {
+                          std::span<const std::array<int32_t, 3>> triangles, bool repeats) {
   Impl& m = *impl_;
   if (m.declared) throw Error("participant '" + m.name + "': declare() called twice", {});
   if (inv_mass.size() != points)
@@ -80,6 +82,7 @@ void Participant::declare(Role role, size_t points, std::span<const double> inv_
   d.name = m.name;
   d.role = role == Role::fluid ? tr::Role::fluid : role == Role::cloth ? tr::Role::cloth : tr::Role::kinematic;
   d.points = points;
+  d.repeats = repeats;
   d.triangles.assign(triangles.begin(), triangles.end());
   m.inv_mass.assign(inv_mass.begin(), inv_mass.end());
   m.welcome = m.guarded([&] { return m.link->join(d); });
@@ -92,9 +95,14 @@ double Participant::dt() const { return impl_->welcome.dt; }
 std::optional<Window> Participant::next_window() {
   Impl& m = *impl_;
   if (!m.declared) throw Error("participant '" + m.name + "': next_window() before declare()", {});
-  auto w = m.guarded([&] { return m.link->next_window(); });
-  if (!w) return std::nullopt;
-  m.window = Window{w->index, w->t, w->dt};
+  if (m.repeat > 0) {  // the daemon asked for this window again
+    m.window.iteration = m.repeat;
+    m.repeat = 0;
+  } else {
+    auto w = m.guarded([&] { return m.link->next_window(); });
+    if (!w) return std::nullopt;
+    m.window = Window{w->index, w->t, w->dt, 0};
+  }
   m.n = 0;
   m.has_state = false;
   m.buffers = {};
@@ -106,6 +114,7 @@ std::optional<Window> Participant::next_window() {
 State Participant::state(size_t n) {
   Impl& m = *impl_;
   m.buffers = m.guarded([&] { return m.link->state(n); });
+  m.last = {};
   m.n = n;
   m.has_state = true;
   if (n == m.inv_mass.size()) std::memcpy(m.buffers.inv_mass.data(), m.inv_mass.data(), n * sizeof(double));
@@ -122,10 +131,12 @@ std::span<const CorrectionRecord> Participant::advance() {
     m.link->publish();
     return m.link->corrections();
   });
+  m.repeat = m.link->repeat();
   static_assert(sizeof(CorrectionRecord) == sizeof(tr::WireCorrection));
   static_assert(offsetof(CorrectionRecord, kind) == offsetof(tr::WireCorrection, kind));
   static_assert(offsetof(CorrectionRecord, value) == offsetof(tr::WireCorrection, v));
   const std::span<const CorrectionRecord> got{reinterpret_cast<const CorrectionRecord*>(c.data()), c.size()};
+  m.last = got;
   // Every record is checked before anything is applied: a bad one names the coupler.
   auto fail = [&](const std::string& why) {
     return Error("participant '" + m.name + "': drench-coupler sent a correction " + why, "drench-coupler");
@@ -169,6 +180,9 @@ std::span<const CorrectionRecord> Participant::advance() {
         mark(1);
         std::memcpy(e->position, k.value, sizeof e->position);
         break;
+      case CorrectionKind::impulse:
+        if (fresh) throw fail("with an impulse for new point " + std::to_string(k.index));
+        break;
       default:
         throw fail("of unknown kind " + std::to_string(static_cast<uint32_t>(k.kind)));
     }
@@ -197,6 +211,8 @@ size_t Participant::advance(std::span<double> x, std::span<double> v) {
   return touched;
 }
 
+bool Participant::window_complete() const { return impl_->repeat == 0; }
+std::span<const CorrectionRecord> Participant::last_corrections() const { return impl_->last; }
 std::span<const MassChange> Participant::mass_changes() const { return impl_->mass_changes; }
 std::span<const Emission> Participant::emitted() const { return impl_->emitted; }
 

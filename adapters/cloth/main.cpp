@@ -7,6 +7,63 @@
 #include "drench/scene/mesh_source.hpp"
 #include "solvers/cloth/solver.hpp"
 
+namespace {
+
+// What the published contact masses are against the node masses, and the momentum of the coupler's
+// impulses that the cloth did not take, per window: |Σ J - Σ m Δv| / Σ |J| with J = m_published Δv the
+// impulses the coupler applied with the published masses and Δv the change of each node's velocity from
+// its candidate (0 for "lumped" and "implicit" up to the CG tolerance and damping).
+class ResponseFigures {
+ public:
+  explicit ResponseFigures(size_t n) : v_candidate_(n), published_(n) {}
+
+  // After the candidate step, with the inverse masses the cloth published for the window.
+  void before(const drench::cloth::Solver& cloth, std::span<const double> inv) {
+    std::copy(cloth.velocities().begin(), cloth.velocities().end(), v_candidate_.begin());
+    for (size_t i = 0; i < inv.size(); ++i) {
+      published_[i] = inv[i] > 0 ? 1.0 / inv[i] : 0.0;
+      if (!(inv[i] > 0)) continue;
+      const double ratio = published_[i] / cloth.node_masses()[i];
+      ratio_max_ = std::max(ratio_max_, ratio);
+      ratio_sum_ += ratio;
+      ++ratio_samples_;
+    }
+  }
+
+  // After the corrections: the coupler's impulse on node i is published_i times the velocity change it
+  // asked for, which equals the node's change where it was applied as a velocity; with "implicit" the
+  // cloth's own change differs and `applied` holds the impulses.
+  void after(const drench::cloth::Solver& cloth, std::span<const Eigen::Vector3d> applied = {}) {
+    Eigen::Vector3d deficit = Eigen::Vector3d::Zero();
+    double impulses = 0;
+    for (size_t i = 0; i < v_candidate_.size(); ++i) {
+      const Eigen::Vector3d dv = cloth.velocities()[i] - v_candidate_[i];
+      const Eigen::Vector3d j = applied.empty() ? Eigen::Vector3d(published_[i] * dv) : applied[i];
+      deficit += j - cloth.node_masses()[i] * dv;
+      impulses += j.norm();
+    }
+    if (impulses > 0) deficit_max_ = std::max(deficit_max_, deficit.norm() / impulses);
+    deficit_sum_ += deficit.norm();
+    impulse_sum_ += impulses;
+  }
+
+  void write(nlohmann::json& j) const {
+    j["contact_mass_ratio_max"] = ratio_max_;  // the published contact masses over the node masses
+    j["contact_mass_ratio_mean"] = ratio_samples_ ? ratio_sum_ / double(ratio_samples_) : 1.0;
+    j["momentum_deficit_max"] = deficit_max_;
+    j["momentum_deficit_mean"] = impulse_sum_ > 0 ? deficit_sum_ / impulse_sum_ : 0.0;
+  }
+
+ private:
+  std::vector<Eigen::Vector3d> v_candidate_;
+  std::vector<double> published_;
+  double ratio_max_ = 1, ratio_sum_ = 0;
+  long ratio_samples_ = 0;
+  double deficit_max_ = 0, deficit_sum_ = 0, impulse_sum_ = 0;
+};
+
+}  // namespace
+
 int main(int argc, char** argv) {
   return drench::adapter::run_adapter(argc, argv, "cloth", [](drench::adapter::Context& ctx) {
     const auto& spec = *ctx.spec;
@@ -52,7 +109,7 @@ int main(int argc, char** argv) {
     };
 
     drench::Participant p(spec.name, ctx.uri);
-    p.declare(drench::Role::cloth, n, cloth.inverse_masses(), triangles);
+    p.declare(drench::Role::cloth, n, cloth.inverse_masses(), triangles, /*repeats=*/true);
     if (ctx.frames) write_frame(0, 0.0);
     sample();
     long steps = 0, cg_iterations = 0, not_converged = 0, windows = 0;
@@ -67,44 +124,50 @@ int main(int argc, char** argv) {
     const ContactMass contact_mass = response == "lumped"     ? ContactMass::lumped
                                      : response == "diagonal" ? ContactMass::diagonal
                                                               : ContactMass::one_ring;
-    double contact_mass_ratio_max = 1, contact_mass_ratio_sum = 0;
-    long contact_mass_samples = 0;
-    // The coupler conserves momentum with the published masses; the cloth's own change is Σ m Δv. Their
-    // difference over the published impulses, Σ |m_pub Δv|, per window: what the cloth did not take.
-    std::vector<Eigen::Vector3d> v_candidate(n);
-    std::vector<double> published(n);
-    double momentum_deficit_max = 0, deficit_sum = 0, impulse_sum = 0;
+    ResponseFigures figures(n);
+    // Implicit coupling: a repeat of the window restores the checkpoint, the step's candidate (x1, v1),
+    // and takes the daemon's impulses through the step's implicit system (Solver::respond: with one step
+    // per window exactly the step that had them as external impulses).
+    std::vector<Eigen::Vector3d> x_start(n), x_candidate(n), v_candidate(n), impulse(n);
+    std::vector<double> inv_published(n);
+    long repeats = 0;
+    drench::cloth::WindowReport r;  // of the window's first pass
     while (auto w = p.next_window()) {
-      drench::State s = p.state(n);
-      const drench::cloth::WindowReport r =
-          drench::adapter::coupled_window(p, s, cloth.positions(), cloth.velocities(), solver_seconds, [&] {
-            auto report = cloth.advance(w->dt, spec.substeps);
-            // Node masses may change (wetting); the stiffness is the candidate step's.
-            const std::vector<double> inv = cloth.contact_inverse_masses(w->dt, contact_mass);
-            std::copy(inv.begin(), inv.end(), s.inv_mass.begin());
-            std::copy(cloth.velocities().begin(), cloth.velocities().end(), v_candidate.begin());
-            for (size_t i = 0; i < n; ++i) {
-              published[i] = inv[i] > 0 ? 1.0 / inv[i] : 0.0;
-              if (!(inv[i] > 0)) continue;
-              const double ratio = published[i] / cloth.node_masses()[i];
-              contact_mass_ratio_max = std::max(contact_mass_ratio_max, ratio);
-              contact_mass_ratio_sum += ratio;
-              ++contact_mass_samples;
-            }
-            return report;
-          });
-      {
-        Eigen::Vector3d deficit = Eigen::Vector3d::Zero();
-        double impulses = 0;
-        for (size_t i = 0; i < n; ++i) {
-          const Eigen::Vector3d dv = cloth.velocities()[i] - v_candidate[i];
-          deficit += (published[i] - cloth.node_masses()[i]) * dv;
-          impulses += published[i] * dv.norm();
-        }
-        if (impulses > 0) momentum_deficit_max = std::max(momentum_deficit_max, deficit.norm() / impulses);
-        deficit_sum += deficit.norm();
-        impulse_sum += impulses;
+      if (w->reads_checkpoint()) {  // the impulses of the repeat, before state() lets them go
+        std::fill(impulse.begin(), impulse.end(), Eigen::Vector3d::Zero());
+        for (const drench::CorrectionRecord& c : p.last_corrections())
+          if (c.kind == drench::CorrectionKind::impulse && c.index < n)
+            impulse[c.index] = Eigen::Vector3d(c.value[0], c.value[1], c.value[2]);
       }
+      drench::State s = p.state(n);
+      if (w->writes_checkpoint()) {
+        std::copy(cloth.positions().begin(), cloth.positions().end(), x_start.begin());
+        r = drench::adapter::publish_window(s, cloth.positions(), solver_seconds, [&] {
+          auto report = cloth.advance(w->dt, spec.substeps);
+          // Node masses may change (wetting); the stiffness is the candidate step's.
+          const std::vector<double> inv = cloth.contact_inverse_masses(w->dt, contact_mass);
+          std::copy(inv.begin(), inv.end(), s.inv_mass.begin());
+          return report;
+        });
+        std::copy(s.inv_mass.begin(), s.inv_mass.end(), inv_published.begin());
+        std::copy(cloth.positions().begin(), cloth.positions().end(), x_candidate.begin());
+        std::copy(cloth.velocities().begin(), cloth.velocities().end(), v_candidate.begin());
+        figures.before(cloth, s.inv_mass);
+      } else {
+        ++repeats;
+        std::copy(x_candidate.begin(), x_candidate.end(), cloth.positions().begin());
+        std::copy(v_candidate.begin(), v_candidate.end(), cloth.velocities().begin());
+        const auto t0 = std::chrono::steady_clock::now();
+        cloth.respond(impulse, w->dt);
+        solver_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+        std::memcpy(s.x0.data(), x_start.data(), n * sizeof(Eigen::Vector3d));
+        std::memcpy(s.x1.data(), cloth.positions().data(), n * sizeof(Eigen::Vector3d));
+        std::copy(inv_published.begin(), inv_published.end(), s.inv_mass.begin());
+      }
+      p.advance({cloth.positions().data()->data(), 3 * n}, {cloth.velocities().data()->data(), 3 * n});
+      if (!p.window_complete()) continue;
+      figures.after(cloth, w->reads_checkpoint() ? std::span<const Eigen::Vector3d>(impulse)
+                                                 : std::span<const Eigen::Vector3d>{});
       for (const drench::MassChange& c : p.mass_changes()) {
         const int i = static_cast<int>(c.index);
         const double dm = c.mass - cloth.node_masses()[i];
@@ -133,13 +196,9 @@ int main(int argc, char** argv) {
     ctx.summary["triangles"] = mesh.triangles.size();
     ctx.summary["energy"] = ledger.to_json();
     ctx.summary["stretch_max"] = stretch_max;
-    // The published contact masses over the node masses (1 for "lumped").
     ctx.summary["response"] = response;
-    ctx.summary["contact_mass_ratio_max"] = contact_mass_ratio_max;
-    ctx.summary["momentum_deficit_max"] = momentum_deficit_max;
-    ctx.summary["momentum_deficit_mean"] = impulse_sum > 0 ? deficit_sum / impulse_sum : 0.0;
-    ctx.summary["contact_mass_ratio_mean"] =
-        contact_mass_samples ? contact_mass_ratio_sum / double(contact_mass_samples) : 1.0;
+    ctx.summary["repeats"] = repeats;  // windows redone for the implicit scheme
+    figures.write(ctx.summary);
     if (ctx.scene.wetting) {
       double absorbed = 0;
       for (size_t i = 0; i < n; ++i) absorbed += cloth.node_masses()[i] - dry[i];

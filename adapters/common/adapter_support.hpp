@@ -38,18 +38,26 @@ struct Context {
 // session was aborted, 5 internal error. Errors go to stderr prefixed with the participant's name.
 int run_adapter(int argc, char** argv, const std::string& solver, const std::function<void(Context&)>& body);
 
-// One window of a solver's point set x, v (#n each) with this window's state buffers s: writes x0 = x, runs
-// advance() (the solver's steps to its candidate end; its wall time is added to `seconds`), writes x1 = x,
-// then publishes and applies the coupler's corrections to x and v in place. Returns what advance() returned.
+// The solver's half of one window of its point set x (#n) with this window's state buffers s: writes
+// x0 = x, runs advance() (the solver's steps to its candidate end; its wall time is added to `seconds`) and
+// writes x1 = x. Returns what advance() returned; the caller then calls p.advance() for the corrections.
 template <class Advance>
-auto coupled_window(Participant& p, const State& s, std::span<Eigen::Vector3d> x,
-                    std::span<Eigen::Vector3d> v, double& seconds, Advance advance) {
+auto publish_window(const State& s, std::span<const Eigen::Vector3d> x, double& seconds, Advance advance) {
   const size_t bytes = x.size() * sizeof(Eigen::Vector3d);
   std::memcpy(s.x0.data(), x.data(), bytes);
   const auto t0 = std::chrono::steady_clock::now();
   auto report = advance();
   seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
   std::memcpy(s.x1.data(), x.data(), bytes);
+  return report;
+}
+
+// publish_window, then publishes the state and applies the coupler's velocity corrections to x and v in
+// place (x = x0 + dt v', v = v' where touched). Returns what advance() returned.
+template <class Advance>
+auto coupled_window(Participant& p, const State& s, std::span<Eigen::Vector3d> x,
+                    std::span<Eigen::Vector3d> v, double& seconds, Advance advance) {
+  auto report = publish_window(s, x, seconds, advance);
   p.advance({x.data()->data(), 3 * x.size()}, {v.data()->data(), 3 * v.size()});
   return report;
 }

@@ -156,12 +156,14 @@ TEST_P(Runtime, three_participants_get_bitwise_the_corrections_of_the_in_process
   EXPECT_TRUE(leftover_segments(s.session()).empty());
 }
 
-TEST_P(Runtime, solver_dummies_in_cpp_and_c_run_the_example_scene) {
-  Watchdog dog(60s, "solver dummies");
-  Session s(GetParam(), "dummies");
+// The dummies in both schemes: the C plate declares that it repeats windows; the implicit scheme then
+// hands it every window with contact again until the impulses on it converge, the explicit one never.
+void run_dummies(const std::string& transport, const std::string& scheme) {
+  Watchdog dog(60s, "solver dummies, " + scheme);
+  Session s(transport, "dummies");
   const std::string scene = std::string(DRENCH_SOURCE_DIR) + "/examples/dummy_plate.json";
   std::vector<std::string> env = {"CYCLONEDDS_URI=file://" DRENCH_DDS_LOOPBACK_CONFIG};
-  auto daemon = s.daemon(scene);
+  auto daemon = s.daemon(scene, {"--set", "coupling.scheme=" + scheme});
   Child water({kBin + "/drench-solverdummy-cpp", "water", s.uri()}, s.dir() / "water.log", env);
   Child plate({kBin + "/drench-solverdummy-c", "plate", s.uri()}, s.dir() / "plate.log", env);
   ASSERT_EQ(daemon->wait_for(40s), 0) << daemon->log();
@@ -172,10 +174,33 @@ TEST_P(Runtime, solver_dummies_in_cpp_and_c_run_the_example_scene) {
   const size_t at = log.find("y = ");
   ASSERT_NE(at, std::string::npos) << log;
   EXPECT_GT(std::stod(log.substr(at + 4)), 0.0) << log;
-  EXPECT_EQ(s.summary()["leaks"], 0);
+  const auto sum = s.summary();
+  EXPECT_EQ(sum["leaks"], 0);
   EXPECT_NE(plate.log().find("done after 100 windows"), std::string::npos) << plate.log();
+  const auto& implicit = sum["coupling"]["implicit"];
+  EXPECT_EQ(implicit["scheme"], scheme);
+  if (scheme == "explicit") {
+    EXPECT_NE(plate.log().find("and 0 repeats"), std::string::npos) << plate.log();
+  } else {
+    // A static plate answers every repeat with the same state, so the impulses on it form an affine map
+    // (constant) that the secant solves in one step: pass 2 takes the last window's impulses (or Aitken's
+    // first factor), pass 3 the secant's answer J_in = J_out, and pass 3 or 4 finds them equal.
+    EXPECT_EQ(plate.log().find("and 0 repeats"), std::string::npos) << plate.log();
+    EXPECT_EQ(implicit["windows_not_converged"], 0);
+    EXPECT_LE(implicit["residual_max"].get<double>(), 1e-3);
+    EXPECT_GE(implicit["iterations_max"].get<int>(), 3);
+    EXPECT_LE(implicit["iterations_max"].get<int>(), 4);
+    long passes = 0;
+    for (const auto& k : implicit["iterations"]) passes += k.get<long>();
+    const size_t at_r = plate.log().find("windows and ");
+    ASSERT_NE(at_r, std::string::npos);
+    EXPECT_EQ(std::stol(plate.log().substr(at_r + 12)), passes - 100) << "each pass after a window's first is a repeat";
+  }
   EXPECT_TRUE(leftover_segments(s.session()).empty());
 }
+
+TEST_P(Runtime, solver_dummies_in_cpp_and_c_run_the_example_scene) { run_dummies(GetParam(), "explicit"); }
+TEST_P(Runtime, solver_dummies_repeat_windows_in_the_implicit_scheme) { run_dummies(GetParam(), "implicit"); }
 
 // --- faults ------------------------------------------------------------------------------------------
 

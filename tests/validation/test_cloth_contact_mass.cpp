@@ -87,3 +87,61 @@ TEST(ClothContactMass, between_lumped_and_diagonal_and_one_ring_closer_to_the_ex
   EXPECT_LT(err_one_ring, 0.5 * err_diagonal)
       << "mean |log| error: one ring " << err_one_ring / free << ", diagonal " << err_diagonal / free;
 }
+
+// Solver::respond (implicit coupling's repeat): impulses J through the window's matrix A give
+// δv = A⁻¹ J exactly (against a direct solve), x moves by dt δv, pinned vertices stay, and the momentum the
+// free vertices gain is J less what flows into the pins: Σ_free m δv = Σ J - Σ_free (dt² K δv) with K's
+// rows summing to zero over all vertices (an unpinned sheet takes all of J).
+TEST(ClothRespond, impulses_through_the_implicit_matrix_keep_their_momentum) {
+  const Sheet g = sheet(16, 0.3);
+  Params p;
+  p.cg_tolerance = 1e-12;
+  p.cg_max_iterations = 2000;
+  for (bool pinned : {false, true}) {
+    SCOPED_TRACE(pinned ? "corner-pinned" : "free");
+    Solver s(g.vertices, g.triangles, p);
+    if (pinned) s.pin(g.corners());
+    const double dt = 1e-3;
+    for (int k = 0; k < 50; ++k) s.step(dt);
+    const std::vector<Eigen::Vector3d> x_before(s.positions().begin(), s.positions().end());
+    const std::vector<Eigen::Vector3d> v_before(s.velocities().begin(), s.velocities().end());
+    std::vector<Eigen::Vector3d> j(s.size(), Eigen::Vector3d::Zero());
+    Eigen::Vector3d total = Eigen::Vector3d::Zero();
+    for (size_t i = 0; i < s.size(); i += 7) {  // a scattered load, as drops give it
+      j[i] = Eigen::Vector3d(0.1 * std::sin(double(i)), -1.0, 0.05) * 1e-6;
+      if (!s.pinned(static_cast<int>(i))) total += j[i];
+    }
+    const auto report = s.respond(j, dt);
+    ASSERT_TRUE(report.converged());
+    EXPECT_GT(report.cg_iterations, 0);
+    Eigen::VectorXd b = Eigen::VectorXd::Zero(3 * s.size());
+    for (size_t i = 0; i < s.size(); ++i)
+      if (!s.pinned(static_cast<int>(i))) b.segment<3>(3 * i) = j[i];
+    const Eigen::SparseMatrix<double> a = s.system_matrix();
+    Eigen::SimplicialLDLT<Eigen::SparseMatrix<double>> ldlt(a);
+    ASSERT_EQ(ldlt.info(), Eigen::Success);
+    const Eigen::VectorXd exact = ldlt.solve(b);
+    Eigen::Vector3d gained = Eigen::Vector3d::Zero();
+    double err = 0, size = 0;
+    for (size_t i = 0; i < s.size(); ++i) {
+      const Eigen::Vector3d dv = s.velocities()[i] - v_before[i];
+      if (s.pinned(static_cast<int>(i))) {
+        EXPECT_EQ(dv.norm(), 0.0);
+        EXPECT_EQ((s.positions()[i] - x_before[i]).norm(), 0.0);
+        continue;
+      }
+      err = std::max(err, (dv - exact.segment<3>(3 * i)).norm());
+      size = std::max(size, exact.segment<3>(3 * i).norm());
+      EXPECT_NEAR((s.positions()[i] - x_before[i] - dt * dv).norm(), 0.0, 1e-15);
+      gained += s.node_masses()[i] * dv;
+    }
+    EXPECT_LE(err, 1e-8 * size) << "δv = A⁻¹ J";
+    if (!pinned) {
+      EXPECT_LE((gained - total).norm(), 1e-9 * total.norm()) << "a free sheet takes all of J";
+    } else {
+      // Pinned corners hold part of it (the sheet hangs from them): less than J gets in, never more.
+      EXPECT_LT(gained.norm(), total.norm());
+      EXPECT_GT(gained.norm(), 0.5 * total.norm());
+    }
+  }
+}

@@ -52,6 +52,44 @@ TEST(ClothCouplingDrop, light_cloths_under_a_heavy_drop_stay_cloth_at_both_steps
   }
 }
 
+// Implicit coupling windows (coupling.scheme "implicit"): the daemon repeats each window with contact,
+// the cloth coupled as kinematic and redoing its step with the impulses the water put on it (Aitken-relaxed
+// node by node), up to 20 passes. The window's end is the cloth's last motion and the water stopped against
+// exactly that motion: no leak and no energy entering whether or not the impulses converged, and the light
+// cloth gets the impulses' momentum itself. What is NOT reached (README, issue 13's note): the impulses do
+// not converge to the tolerance in windows of heavy contact (measured here: 49 of 160 windows repeated, all
+// 49 at the cap, final residuals 3-98 %, mean ~25 %); contacts that open and close between passes make the
+// map non-smooth. Measured: speed ratio 1.00, stretch 1.23, energy excess 0.
+TEST(ClothCouplingDrop, implicit_windows_give_the_light_cloth_the_momentum) {
+  Watchdog dog(240s, "drop onto a light cloth, implicit scheme");
+  const RunResult r = drop("implicit", {"coupling.scheme=implicit", "time.end=0.16"});
+  ASSERT_TRUE(r.summary.is_object());
+  EXPECT_EQ(r.summary["leaks"], 0);
+  const auto& it = r.summary["coupling"]["implicit"];
+  EXPECT_EQ(it["scheme"], "implicit");
+  EXPECT_GT(r.summary["solvers"]["cloth"]["repeats"].get<long>(), 100) << "windows with contact are repeated";
+  // The relaxed repeats reduce the residual |J_out - J_in| / |J_out| from 1 (the first pass, J_in = 0) to
+  // a fraction; with impulses that never reached the cloth, J_out would not move and the secant would
+  // "converge" in 3 passes.
+  double residual = 0;
+  long repeated = 0;
+  for (size_t k = 0; k < it["iterations"].size(); ++k)
+    if (it["iterations"][k].get<int>() > 1) {
+      residual += it["residuals"][k].get<double>();
+      ++repeated;
+    }
+  ASSERT_GT(repeated, 20);
+  EXPECT_LT(residual / double(repeated), 0.5);
+  EXPECT_GT(it["iterations_mean"].get<double>(), 3.0);
+  // The cloth takes J through its own implicit step; what its free nodes do not gain went into the
+  // pinned corners (the explicit scheme's published masses keep 93-95 % from it, see above).
+  EXPECT_LT(r.summary["solvers"]["cloth"]["momentum_deficit_mean"].get<double>(), 0.2);
+  EXPECT_LE(figure(r, "cloth_stretch_max"), 1.3);
+  EXPECT_LE(figure(r, "speed_bound_ratio_max"), 1.3);
+  EXPECT_LE(figure(r, "excess_relative_max"), 0.05);
+  fs::remove_all(r.out);
+}
+
 TEST(ClothCouplingDrop, heavy_cloth_is_no_worse) {
   Watchdog dog(120s, "drop onto a heavy cloth");
   const RunResult r = drop("heavy", {"participants.cloth.areal_density=1.0"});

@@ -106,13 +106,18 @@ void Coupler::apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse) 
   // Points of inverse mass 0 that move (a moving mesh) do work on the others: force times their velocity.
   v_[p] += w_[p] * impulse;
   Vec3 free_share = w_[p] > 0 ? impulse : Vec3::Zero();
-  if (!(w_[p] > 0)) kinematic_work_ -= impulse.dot(v_[p]);
+  if (!(w_[p] > 0)) {
+    kinematic_work_ -= impulse.dot(v_[p]);
+    reaction_[p] += impulse;
+  }
   for (int i = 0; i < 3; ++i) {
     v_[t[i]] -= (b[i] * w_[t[i]]) * impulse;
-    if (w_[t[i]] > 0)
+    if (w_[t[i]] > 0) {
       free_share -= b[i] * impulse;
-    else
+    } else {
       kinematic_work_ += b[i] * impulse.dot(v_[t[i]]);
+      reaction_[t[i]] -= b[i] * impulse;
+    }
   }
   external_impulse_ += free_share;  // momentum that points of zero inverse mass put in
   changed_in_pass_[p] = pass_;
@@ -463,6 +468,7 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
           if (w_[i] > 0) v_[i] = r.velocity(x0_[i]);
         const Vec3 given = momentum() - before;
         external_impulse_ += given;
+        for (int i : pinned) reaction_[i] -= given / static_cast<double>(pinned.size());
         // The work of the zone's kinematic points: exact for a common translation, with their mean velocity
         // otherwise.
         Vec3 u_mean = Vec3::Zero();
@@ -517,6 +523,7 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
       for (size_t i = 0; i < body.x0.size(); ++i) particles_.push_back(off + static_cast<int>(i));
   }
   v_in_ = v_;
+  reaction_.assign(x0_.size(), Vec3::Zero());
   changed_in_pass_.assign(x0_.size(), 0);
   pass_ = 0;
 
@@ -585,6 +592,10 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
   for (size_t i = 0; i < v_.size(); ++i)
     if (v_[i] != v_in_[i])
       result.corrections[body_of_[i]].push_back({static_cast<int>(i) - offset_[body_of_[i]], v_[i]});
+  result.reactions.resize(bodies.size());
+  for (size_t i = 0; i < v_.size(); ++i)
+    if (reaction_[i] != Vec3::Zero())
+      result.reactions[body_of_[i]].push_back({static_cast<int>(i) - offset_[body_of_[i]], reaction_[i]});
   return result;
 }
 

@@ -82,8 +82,16 @@ struct ContactRecord {
   Vec3 barycentric;  // weights of the triangle point in contact
 };
 
+// The impulse the other points put on one point of inverse mass 0 (N s): what a kinematic point would
+// have taken had it been free (implicit coupling iterates a cloth as a kinematic body with these).
+struct Reaction {
+  int index;  // point index within its body
+  Vec3 impulse;
+};
+
 struct CouplingResult {
   std::vector<std::vector<Correction>> corrections;  // per body, only the points whose velocity changed
+  std::vector<std::vector<Reaction>> reactions;      // per body, only points of inverse mass 0 that got one
   CouplingStats stats;
   std::vector<ContactRecord> contacts;  // with CouplingParams::report_contacts: proximity pairs, then CCD hits
 };
@@ -151,6 +159,7 @@ class Coupler {
   std::vector<int> changed_in_pass_;             // per point: the last CCD pass that changed its velocity
   int pass_ = 0;                                 // current CCD pass (repulsion counts as pass 0)
   Vec3 external_impulse_ = Vec3::Zero();
+  std::vector<Vec3> reaction_;  // per point of inverse mass 0: the impulse it received in this window
   double kinematic_work_ = 0;
   double current_dt_ = 0;
   std::vector<Contact> contacts_;

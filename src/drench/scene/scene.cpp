@@ -316,6 +316,12 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     p.ccd_tolerance = c.number("ccd_tolerance", p.ccd_tolerance, true);
     p.separation = c.number("separation", p.separation, true);
     p.spring_cap = c.number("spring_cap", p.spring_cap, true);
+    SchemeSpec& k = s.scheme;
+    k.implicit = c.string("scheme", "explicit", {"explicit", "implicit"}) == "implicit";
+    k.max_iterations = c.integer("max_iterations", k.max_iterations, 1);
+    k.tolerance = c.number("tolerance", k.tolerance, true);
+    k.relaxation = c.number("relaxation", k.relaxation, true);
+    if (k.relaxation > 1) c.fail("relaxation", "must be in (0, 1]");
   }
   if (!r.has("participants")) r.fail("participants", "is required");
   const json& ps = r.at("participants");

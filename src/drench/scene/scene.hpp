@@ -85,12 +85,23 @@ struct RuntimeSpec {
   int heartbeat_ms = 1'000;       // a peer whose heartbeat is older than this is dead
 };
 
+// How the daemon runs a window (coupling.scheme): one pass ("explicit"), or repeated ("implicit") for the
+// participants that can repeat one (a cloth): the coupler treats them as kinematic, each repeat gives them
+// the impulses it found (Aitken-relaxed) until those change by at most `tolerance` of their size.
+struct SchemeSpec {
+  bool implicit = false;
+  int max_iterations = 20;  // passes per window, the first included
+  double tolerance = 1e-3;  // |J_out - J_in| <= tolerance |J_out| over the repeating participants
+  double relaxation = 0.05; // the first repeat's Aitken factor
+};
+
 struct Scene {
   std::filesystem::path file;  // where it was read from
   std::string name;
   Vec3 gravity{0, -9.81, 0};
   TimeSpec time;
   CouplingParams coupling;
+  SchemeSpec scheme;
   std::vector<ParticipantSpec> participants;
   std::optional<SurfaceSpec> surface;
   std::optional<WettingSpec> wetting;

@@ -276,6 +276,7 @@ class DdsParticipantLink final : public ParticipantLink {
   Welcome join(const Declaration& d) override {
     if (joined_) throw TransportError(Kind::bad_input, "", d.name + ": join() called twice");
     name_ = d.name;
+    declared_repeats_ = d.repeats;
     const auto deadline = Clock::now() + dom_.deadlines().join;
     token_ = random_token();
     drench_wire_Declaration w{};
@@ -284,6 +285,7 @@ class DdsParticipantLink final : public ParticipantLink {
     w.role = static_cast<uint32_t>(d.role);
     w.protocol_version = d.protocol_version;
     w.points = d.points;
+    w.repeats = d.repeats;
     w.pid = static_cast<int32_t>(::getpid());
     w.triangles = {static_cast<uint32_t>(3 * d.triangles.size()),
                    static_cast<uint32_t>(3 * d.triangles.size()),
@@ -360,6 +362,7 @@ class DdsParticipantLink final : public ParticipantLink {
           window_ = w.info;
           have_window_ = true;
           published_ = false;
+          iteration_ = repeat_ = 0;
           return window_;
         }
         pending_.reset();  // a repeat of the current window
@@ -385,8 +388,14 @@ class DdsParticipantLink final : public ParticipantLink {
   void publish() override {
     require_joined("publish");
     if (!have_window_) throw TransportError(Kind::bad_input, "", name_ + ": publish() before next_window()");
+    if (repeat_) {  // the daemon asked for this repeat of the window
+      iteration_ = repeat_;
+      repeat_ = 0;
+      corrections_.reset();
+    }
     drench_wire_State s{};
     s.window = window_.index;
+    s.iteration = iteration_;
     s.leaving = false;
     s.error = const_cast<char*>("");
     s.x0 = seq(x0_);
@@ -406,12 +415,13 @@ class DdsParticipantLink final : public ParticipantLink {
       const bool gone = corrections_watch_.died();
       if (!corrections_) {
         while (corrections_.take(corrections_rd_)) {
-          if (corrections_->window == window_.index) break;
+          if (corrections_->window == window_.index && corrections_->iteration == iteration_) break;
           corrections_.reset();  // a stale window's
         }
       }
       if (corrections_) {
         const auto& p = corrections_->points;
+        repeat_ = declared_repeats_ ? corrections_->repeat : 0;
         return {reinterpret_cast<const WireCorrection*>(p._buffer), p._length};
       }
       // Topics are not ordered among each other: the next window (or the end) may overtake these
@@ -428,6 +438,8 @@ class DdsParticipantLink final : public ParticipantLink {
                                  std::to_string(window_.index) + " within " + ms(dom_.deadlines().window));
     }
   }
+
+  uint32_t repeat() const override { return repeat_; }
 
   void leave(const std::string& error) override {
     if (!joined_ || left_) return;
@@ -464,6 +476,8 @@ class DdsParticipantLink final : public ParticipantLink {
   Uri uri_;
   std::string name_;
   uint64_t token_ = 0;
+  uint32_t iteration_ = 0, repeat_ = 0;  // this pass of the window; the repeat its corrections asked for
+  bool declared_repeats_ = false;
   dds_entity_t ws_ = 0, declaration_wr_ = 0, verdict_rd_ = 0, window_rd_ = 0;
   dds_entity_t state_wr_ = 0, corrections_rd_ = 0;
   PeerWatch verdict_watch_, window_watch_, corrections_watch_;
@@ -553,8 +567,10 @@ class DdsCouplerLink final : public CouplerLink {
     s.dt = w.dt;
     s.state = drench_wire_running;
     s.message = const_cast<char*>("");
-    for (auto& m : members_)
+    for (auto& m : members_) {
+      m.iteration = 0;
       check_rc(dds_write(m.window_wr, &s), "write window to " + m.member.declaration.name);
+    }
   }
 
   StateView gather(size_t i) override {
@@ -572,7 +588,7 @@ class DdsCouplerLink final : public CouplerLink {
           if (error.empty()) throw TransportError(Kind::peer_died, name, name + " left the session");
           throw TransportError(Kind::aborted, name, "participant '" + name + "' left the session: " + error);
         }
-        if (s->window == window_.index)
+        if (s->window == window_.index && s->iteration == m.iteration)
           return {s->window,
                   {s->x0._buffer, s->x0._length},
                   {s->x1._buffer, s->x1._length},
@@ -586,11 +602,14 @@ class DdsCouplerLink final : public CouplerLink {
     }
   }
 
-  void scatter(size_t i, std::span<const WireCorrection> c) override {
+  void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat) override {
     auto& m = member(i);
     m.state->reset();
     drench_wire_Corrections s{};
     s.window = window_.index;
+    s.iteration = m.iteration;
+    s.repeat = repeat;
+    m.iteration = repeat;
     s.points = {static_cast<uint32_t>(c.size()), static_cast<uint32_t>(c.size()),
                 reinterpret_cast<drench_wire_Correction*>(const_cast<WireCorrection*>(c.data())), false};
     check_rc(dds_write(m.corrections_wr, &s), "write corrections for " + m.member.declaration.name);
@@ -625,6 +644,7 @@ class DdsCouplerLink final : public CouplerLink {
     Member member;
     dds_entity_t ws = 0, state_rd = 0, corrections_wr = 0, window_wr = 0;
     PeerWatch watch;
+    uint32_t iteration = 0;  // the pass of the current window whose state gather() takes next
     std::unique_ptr<Loan<drench_wire_State>> state = std::make_unique<Loan<drench_wire_State>>();
   };
 
@@ -668,6 +688,7 @@ class DdsCouplerLink final : public CouplerLink {
     d.role = static_cast<Role>(w.role);
     d.protocol_version = w.protocol_version;
     d.points = w.points;
+    d.repeats = w.repeats;
     d.triangles.resize(w.triangles._length / 3);
     if (!d.triangles.empty())
       std::memcpy(d.triangles.data(), w.triangles._buffer, d.triangles.size() * sizeof(d.triangles[0]));

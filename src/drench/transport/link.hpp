@@ -24,6 +24,10 @@ class ParticipantLink {
   virtual void publish() = 0;
   // Blocks until the daemon's corrections for the published window arrive. Valid until next_window().
   virtual std::span<const WireCorrection> corrections() = 0;
+  // After corrections(): 0 when the window is done; k > 0 when the daemon asks for the window's k-th repeat
+  // (only of a participant that declared `repeats`): state(), publish() and corrections() again, for the
+  // same window, without next_window().
+  virtual uint32_t repeat() const = 0;
   // Leaves the session; `error` (empty when all is well) tells the daemon why a participant gives up.
   virtual void leave(const std::string& error = {}) = 0;
 };
@@ -44,10 +48,12 @@ class CouplerLink {
   virtual std::vector<Member> accept(const std::vector<std::string>& expected, const Welcome& w) = 0;
   // Announces window `w` to every member.
   virtual void begin_window(const WindowInfo& w) = 0;
-  // Blocks until member i published the current window; the view is valid until scatter(i, ...).
+  // Blocks until member i published the current window (or its repeat); the view is valid until
+  // scatter(i, ...).
   virtual StateView gather(size_t i) = 0;
-  // Sends member i its corrections for the current window.
-  virtual void scatter(size_t i, std::span<const WireCorrection> c) = 0;
+  // Sends member i its corrections for the current window; repeat > 0 asks it (it declared `repeats`) to
+  // redo the window as its repeat number `repeat` and publish again.
+  virtual void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat = 0) = 0;
   // Ends the session: finished (error empty) or aborted with a message every participant prints.
   virtual void finish(const std::string& error = {}) = 0;
 };

@@ -3,6 +3,9 @@
 // One session = one daemon + the participants its scene names. Per window k (lockstep):
 //   daemon: announce WindowInfo{k, t, dt}            participant: write x0, x1, w for window k, publish
 //   daemon: gather every state, couple, scatter        participant: wait for its corrections, apply them
+// Implicit coupling: a participant that declared `repeats` may get its corrections with a repeat request
+// (ParticipantLink::repeat() > 0): it restores its state from the window's start, redoes the window with
+// the impulses it was sent, publishes again and waits for corrections again, until one comes without.
 // The daemon ends the session with `finished` (after the last window) or `aborted` (with a message).
 #include <array>
 #include <chrono>
@@ -16,7 +19,7 @@
 
 namespace drench::transport {
 
-inline constexpr uint32_t kProtocolVersion = 2;  // 2: corrections carry a kind (mass changes)
+inline constexpr uint32_t kProtocolVersion = 3;  // 2: corrections carry a kind (mass changes); 3: repeats
 inline constexpr size_t kMaxNameLength = 47;
 
 enum class Role : uint32_t { fluid = 1, cloth = 2, kinematic = 3 };
@@ -30,6 +33,7 @@ struct Declaration {
   Role role = Role::fluid;
   uint32_t protocol_version = kProtocolVersion;
   uint64_t points = 0;                     // point count of the first window (may change later)
+  bool repeats = false;  // can restore its state from a window's start and redo the window (implicit coupling)
   std::vector<std::array<int32_t, 3>> triangles;  // #T vertex indices; empty for a fluid
 };
 
@@ -44,6 +48,7 @@ struct WindowInfo {
   uint64_t index = 0;
   double t = 0;   // time at the window's start
   double dt = 0;  // window length
+  uint32_t iteration = 0;  // 0: the window's first pass; k > 0: its k-th repeat (see ParticipantLink::repeat)
 };
 
 // What one correction record says about point `index` of a participant.
@@ -51,6 +56,8 @@ enum class CorrectionKind : uint32_t {
   velocity = 0,  // v = the corrected velocity v' (the point ends the window at x0 + dt v')
   mass = 1,      // v[0] = the point's new mass (kg), from wetting; for a fluid, 0 = remove the particle
   emit = 2,      // v = the position of a new fluid particle (a drip from a wet cloth), see below
+  impulse = 3,   // v = the impulse (N s) the coupler puts on the point: sent with a repeat request, the input
+                 // of the repeated window, and with the window's last corrections (not to be applied then)
 };
 // One correction as it travels on the wire. A window's list holds at most one record of each kind per
 // point. A fluid of n points may get E new particles (E <= kMaxEmitsPerWindow): indices n .. n+E-1, each

@@ -61,8 +61,8 @@ struct Slot {
   std::atomic<int32_t> pid;
   std::atomic<int64_t> beat_ns;
   std::atomic<uint64_t> generation;  // of the data segment
-  std::atomic<uint64_t> published;   // window index + 1 whose state is in the data segment
-  std::atomic<uint64_t> corrected;   // window index + 1 whose corrections are in the data segment
+  std::atomic<uint64_t> published;   // states published since joining (one per window and repeat)
+  std::atomic<uint64_t> corrected;   // the `published` count whose corrections are in the data segment
   char name[kMaxNameLength + 1];
   char message[256];  // the daemon's refusal, or the participant's reason for leaving
 };
@@ -94,7 +94,9 @@ struct DataHeader {
   uint64_t count;   // points in the published window
   uint64_t window;  // index of the published window
   uint64_t corrections;
-  uint64_t bytes;  // size of the whole segment
+  uint64_t flags;   // bit 0: the participant repeats windows (Declaration::repeats)
+  uint64_t repeat;  // with the corrections: the repeat the daemon asks for (0: none)
+  uint64_t bytes;   // size of the whole segment
 };
 
 struct DataLayout {
@@ -361,19 +363,22 @@ class ShmParticipant final : public ParticipantLink {
     h->count = count_;
     h->window = window_ - 1;
     Slot& s = control_->slot[slot_];
-    s.published.store(window_, std::memory_order_release);
+    s.published.store(++published_, std::memory_order_release);
     ring(control_->daemon_bell);
   }
 
   std::span<const WireCorrection> corrections() override {
     Slot& s = control_->slot[slot_];
     wait_until(
-        s.bell, [&] { return s.corrected.load(std::memory_order_acquire) >= window_; }, [&] { check_daemon(); },
+        s.bell, [&] { return s.corrected.load(std::memory_order_acquire) >= published_; }, [&] { check_daemon(); },
         limits_.window, kDaemon, "corrections of window " + std::to_string(window_ - 1), limits_.cancel);
     const DataHeader* h = header_of(data_);
+    repeat_ = decl_.repeats ? static_cast<uint32_t>(std::min<uint64_t>(h->repeat, UINT32_MAX)) : 0;
     const DataLayout l(h->capacity, decl_.triangles.size());
     return {at<const WireCorrection>(data_, l.corr), std::min<uint64_t>(h->corrections, max_corrections(h->capacity))};
   }
+
+  uint32_t repeat() const override { return repeat_; }
 
   void leave(const std::string& error) override {
     if (slot_ < 0) return;
@@ -401,6 +406,7 @@ class ShmParticipant final : public ParticipantLink {
     h->role = static_cast<uint32_t>(decl_.role);
     h->capacity = capacity;
     h->declared_points = decl_.points;
+    h->flags = decl_.repeats ? 1 : 0;
     h->triangles = decl_.triangles.size();
     h->bytes = l.bytes;
     if (!decl_.triangles.empty())
@@ -434,7 +440,8 @@ class ShmParticipant final : public ParticipantLink {
   Segment control_seg_, data_;
   Control* control_ = nullptr;
   int slot_ = -1;
-  uint64_t gen_ = 0, window_ = 0, count_ = 0;
+  uint64_t gen_ = 0, window_ = 0, count_ = 0, published_ = 0;
+  uint32_t repeat_ = 0;
   std::optional<Heartbeat> heartbeat_;
 };
 
@@ -538,8 +545,9 @@ class ShmCoupler final : public CouplerLink {
     MemberState& m = members_.at(i);
     Slot& s = control_->slot[m.slot];
     wait_until(
-        control_->daemon_bell, [&] { return s.published.load(std::memory_order_acquire) >= window_; },
+        control_->daemon_bell, [&] { return s.published.load(std::memory_order_acquire) > m.answered; },
         [&] { check_member(m); }, limits_.window, m.name, "state of window " + std::to_string(window_ - 1), limits_.cancel);
+    m.gathered = s.published.load(std::memory_order_acquire);
     const uint64_t gen = s.generation.load(std::memory_order_acquire);
     if (!m.data || gen != m.generation) {
       m.data = Segment::open(data_name(session_, m.slot, gen));
@@ -560,15 +568,17 @@ class ShmCoupler final : public CouplerLink {
                      {at<const double>(*m.data, l.w), n}};
   }
 
-  void scatter(size_t i, std::span<const WireCorrection> c) override {
+  void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat) override {
     MemberState& m = members_.at(i);
     DataHeader* h = header_of(*m.data);
     const DataLayout l(h->capacity, h->triangles);
     if (c.size() > max_corrections(h->capacity)) bad(m, "more corrections than the segment holds");
     std::memcpy(at<WireCorrection>(*m.data, l.corr), c.data(), c.size_bytes());
     h->corrections = c.size();
+    h->repeat = repeat;
     Slot& s = control_->slot[m.slot];
-    s.corrected.store(window_, std::memory_order_release);
+    m.answered = m.gathered;
+    s.corrected.store(m.answered, std::memory_order_release);
     ring(s.bell);
   }
 
@@ -603,6 +613,7 @@ class ShmCoupler final : public CouplerLink {
     std::string name;
     uint64_t triangles = 0;
     uint64_t generation = 0;
+    uint64_t gathered = 0, answered = 0;  // the slot's `published` count last gathered / answered
     std::optional<Segment> data;
   };
 
@@ -618,6 +629,7 @@ class ShmCoupler final : public CouplerLink {
     d.protocol_version = h->protocol_version;
     d.role = static_cast<Role>(h->role);
     d.points = h->declared_points;
+    d.repeats = (h->flags & 1) != 0;
     if (h->capacity > (uint64_t(1) << 34) || h->triangles > (uint64_t(1) << 34))
       return who + "field 'capacity': implausible size";
     const DataLayout l(h->capacity, h->triangles);

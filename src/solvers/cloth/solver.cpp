@@ -210,6 +210,24 @@ std::vector<double> Solver::inverse_masses() const {
   return w;
 }
 
+void Solver::window_system(double window_dt, BlockMatrix3& out) const {
+  // The last step's matrix is M (1 + h_dt c) + h K with h = h_dt (β + h_dt); the window's has window_dt in
+  // place of h_dt: the stiffness part (the blocks less the damped masses on the diagonal) rescaled, the
+  // window's damped masses added back. With one step per window it is the last step's matrix bit for bit.
+  out = system_;
+  const double scale = (window_dt * params_.stiffness_damping + window_dt * window_dt) / last_h_;
+  if (scale != 1.0) {
+    for (double& v : out.val) v *= scale;
+  }
+  for (size_t i = 0; i < size(); ++i) {
+    if (pinned_[i]) continue;
+    const double shift = window_mass(i, window_dt) - scale * (1.0 + last_dt_ * params_.damping) * mass_[i];
+    if (shift == 0.0) continue;
+    double* b = out.block(out.diag[i]);
+    b[0] += shift, b[4] += shift, b[8] += shift;
+  }
+}
+
 std::vector<double> Solver::contact_inverse_masses(double window_dt, ContactMass model) const {
   std::vector<double> w = inverse_masses();
   if (model == ContactMass::lumped || !(last_h_ > 0.0) || !(window_dt > 0.0)) return w;
@@ -219,30 +237,21 @@ std::vector<double> Solver::contact_inverse_masses(double window_dt, ContactMass
     const Eigen::Vector3d a = (x_[t[1]] - x_[t[0]]).cross(x_[t[2]] - x_[t[0]]);  // 2 × area × unit normal
     for (int k : t) normal[k] += a;
   }
-  using Block = Eigen::Matrix3d;
   using RowBlock = Eigen::Map<const Eigen::Matrix<double, 3, 3, Eigen::RowMajor>>;
-  // The window's matrix from the last step's: its stiffness part (the blocks less the damped masses on the
-  // diagonal) rescaled from the step's h to the window's, the window's damped masses added back.
-  const double scale = (window_dt * params_.stiffness_damping + window_dt * window_dt) / last_h_;
-  auto window_mass = [&](int i) { return (1.0 + window_dt * params_.damping) * mass_[i]; };
-  auto block = [&](int k, int i, int j) -> Block {
-    Block b = scale * Block(RowBlock(system_.block(k)));
-    if (i == j)
-      b.diagonal().array() += window_mass(i) - scale * (1.0 + last_dt_ * params_.damping) * mass_[i];
-    return b;
-  };
+  BlockMatrix3 a;
+  window_system(window_dt, a);
   // 1 / (A⁻¹)_ii is the Schur complement of the other vertices, A_ii - A_i,rest A_rest⁻¹ A_rest,i; with the
   // rest block diagonal it is A_ii - Σ_j A_ij A_jj⁻¹ A_ji over the free neighbours j (pinned ones do not
   // give way). Measured against the exact one on a sagging sheet: 2 % low (24 cells) to 35 % high (40 cells),
   // where the diagonal block was 50 % to 3.3 times high. (Gaussian belief propagation over more rings, tried,
   // overshot to half the exact mass: the pattern's many short loops count the neighbours twice.)
-  std::vector<Block> diag_inv;
+  std::vector<Eigen::Matrix3d> diag_inv;
   if (model == ContactMass::one_ring) {
-    diag_inv.assign(n, Block::Zero());
+    diag_inv.assign(n, Eigen::Matrix3d::Zero());
     for (int j = 0; j < n; ++j) {
       if (pinned_[j]) continue;
       double inv[9];
-      invert_block_or_identity(block(system_.diag[j], j, j), inv);
+      invert_block_or_identity(RowBlock(a.block(a.diag[j])), inv);
       diag_inv[j] = RowBlock(inv);
     }
   }
@@ -250,14 +259,14 @@ std::vector<double> Solver::contact_inverse_masses(double window_dt, ContactMass
   for (int i = 0; i < n; ++i) {
     if (pinned_[i] || !(normal[i].squaredNorm() > 0.0)) continue;
     const Eigen::Vector3d u = normal[i].normalized();
-    const double lumped = window_mass(i);
-    const double diagonal = u.dot(block(system_.diag[i], i, i) * u);
+    const double lumped = window_mass(i, window_dt);
+    const double diagonal = u.dot(Eigen::Matrix3d(RowBlock(a.block(a.diag[i]))) * u);
     double m = diagonal;
     if (model == ContactMass::one_ring) {
-      for (int k = system_.row_start[i]; k < system_.row_start[i + 1]; ++k) {
-        const int j = system_.col[k];
+      for (int k = a.row_start[i]; k < a.row_start[i + 1]; ++k) {
+        const int j = a.col[k];
         if (j == i || pinned_[j]) continue;
-        const Eigen::Vector3d y = scale * (RowBlock(system_.block(k)).transpose() * u);  // A_ji u
+        const Eigen::Vector3d y = RowBlock(a.block(k)).transpose() * u;  // A_ji u
         m -= y.dot(diag_inv[j] * y);
       }
     }
@@ -265,6 +274,45 @@ std::vector<double> Solver::contact_inverse_masses(double window_dt, ContactMass
     if (std::isfinite(m) && m > 0.0) w[i] = 1.0 / m;
   }
   return w;
+}
+
+StepReport Solver::respond(std::span<const Eigen::Vector3d> impulse, double window_dt) {
+  assert(impulse.size() == size() && window_dt > 0.0);
+  const int n = static_cast<int>(size());
+  StepReport report;
+  Eigen::VectorXd b(3 * n), dv = Eigen::VectorXd::Zero(3 * n);
+  for (int i = 0; i < n; ++i)
+    b.segment<3>(3 * i) = pinned_[i] ? Eigen::Vector3d::Zero() : impulse[i];
+  if (!b.allFinite()) {
+    report.status = StepStatus::non_finite;
+    return report;
+  }
+  if (b.squaredNorm() == 0.0) return report;
+  if (!(last_h_ > 0.0)) {  // no step yet: the masses alone
+    for (int i = 0; i < n; ++i) dv.segment<3>(3 * i) = b.segment<3>(3 * i) / window_mass(i, window_dt);
+  } else {
+    BlockMatrix3 a;
+    window_system(window_dt, a);
+    // The step's preconditioner (for the step's own matrix; for another window length still SPD).
+    const PcgResult cg = params_.preconditioner == Preconditioner::multigrid
+                             ? pcg(a, multigrid_, b.data(), dv.data(), params_.cg_tolerance,
+                                   params_.cg_max_iterations, workspace_)
+                             : pcg(a, jacobi_, b.data(), dv.data(), params_.cg_tolerance,
+                                   params_.cg_max_iterations, workspace_);
+    report.cg_iterations = cg.iterations;
+    report.cg_residual = cg.residual;
+    if (!dv.allFinite() || !std::isfinite(cg.residual)) {
+      report.status = StepStatus::non_finite;
+      return report;
+    }
+    report.status = cg.converged ? StepStatus::converged : StepStatus::not_converged;
+  }
+  for (int i = 0; i < n; ++i) {
+    if (pinned_[i]) continue;
+    v_[i] += dv.segment<3>(3 * i);
+    x_[i] += window_dt * dv.segment<3>(3 * i);
+  }
+  return report;
 }
 
 void Solver::membrane_pass(Eigen::VectorXd& f, Eigen::VectorXd* kv, double* values, double h) const {

@@ -113,6 +113,13 @@ class Solver {
   // first step and for ContactMass::lumped.
   std::vector<double> contact_inverse_masses(double window_dt,
                                              ContactMass model = ContactMass::one_ring) const;
+  // Takes impulses J (#V, N·s; those of pinned vertices are ignored) through the window's backward-Euler
+  // matrix A = M (1 + dt c) + (dt β + dt²) K of the last step (window_dt in place of its dt): solves
+  // A δv = J, then v += δv, x += window_dt δv. Every node answers as the implicit step would have answered
+  // the impulse as an external force: the touched node about as its contact mass above says, its
+  // neighbours giving way, and Σ m δv = Σ J / (1 + dt c) (no momentum lost but to damping and the pins).
+  // Before the first step, δv = J / m. On a non-finite J or solve, the state is left unchanged.
+  StepReport respond(std::span<const Eigen::Vector3d> impulse, double window_dt);
 
   double kinetic_energy() const;    // J
   double potential_energy() const;  // elastic (membrane + bending) + gravity (-Σ m g·x), J
@@ -132,6 +139,9 @@ class Solver {
  private:
   using Matrix = Eigen::SparseMatrix<double, Eigen::RowMajor>;
   void build_pattern();
+  double window_mass(size_t i, double window_dt) const { return (1.0 + window_dt * params_.damping) * mass_[i]; }
+  // The last step's system matrix for a window of length window_dt (needs a step).
+  void window_system(double window_dt, BlockMatrix3& out) const;
   void fill_bending_values();
   // out += scale (K_bend ⊗ I₃) y, pins not applied.
   void add_bending(const std::vector<Eigen::Vector3d>& y, double scale, Eigen::VectorXd& out) const;

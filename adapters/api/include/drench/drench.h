@@ -19,13 +19,22 @@ enum {
   DRENCH_PEER_FAILED = -2     /* a peer died, stopped answering, or aborted the session */
 };
 
+/* iteration: 0 for a window's first pass (keep a checkpoint); k > 0 when the daemon hands a solver that
+ * declared repeats the same window again (implicit coupling): restore the checkpoint, redo the window
+ * with the last drench_advance's IMPULSE records as external impulses, publish again. */
 typedef struct {
   uint64_t index;
   double t, dt;
+  uint32_t iteration;
 } drench_window;
 
 /* drench_correction.kind */
-enum { DRENCH_CORRECTION_VELOCITY = 0, DRENCH_CORRECTION_MASS = 1, DRENCH_CORRECTION_EMIT = 2 };
+enum {
+  DRENCH_CORRECTION_VELOCITY = 0,
+  DRENCH_CORRECTION_MASS = 1,
+  DRENCH_CORRECTION_EMIT = 2,
+  DRENCH_CORRECTION_IMPULSE = 3 /* value = the impulse (N s) on point `index`, input of the next repeat */
+};
 
 /* VELOCITY: value = the corrected velocity of point `index`. MASS (only in scenes with wetting):
  * value[0] = the point's new mass in kg; a fluid particle set to 0 is removed. EMIT (scenes that drip):
@@ -42,6 +51,9 @@ drench_participant* drench_connect(const char* name, const char* uri);
 /* triangles: n_triangles x 3 vertex indices (NULL for a fluid); inv_mass: points values. */
 int drench_declare(drench_participant* p, int role, uint64_t points, const double* inv_mass,
                    const int32_t* triangles, uint64_t n_triangles);
+/* The same, for a solver that can redo a window from its start (repeats != 0; see drench_window). */
+int drench_declare_repeating(drench_participant* p, int role, uint64_t points, const double* inv_mass,
+                             const int32_t* triangles, uint64_t n_triangles, int repeats);
 uint64_t drench_windows(const drench_participant* p);
 double drench_dt(const drench_participant* p);
 /* DRENCH_OK and *w filled, or DRENCH_FINISHED, or an error. */

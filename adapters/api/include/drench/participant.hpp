@@ -11,6 +11,13 @@
 //   }
 //   p.finalize();
 //
+// Implicit coupling (scene `coupling.scheme: implicit`): a solver that can redo a window declares so
+// (declare(..., repeats = true)). The daemon may then hand it the same window again: next_window() returns
+// it with iteration k > 0 (preCICE's "read checkpoint"; iteration 0 is "write checkpoint"): restore the
+// state you had at the window's start, redo the window with the last advance()'s impulse records
+// (CorrectionKind::impulse, N s per point) as external impulses, publish again. A solver that does not
+// declare repeats is coupled in one pass, as in the explicit scheme.
+//
 // Errors (a refused declaration, a peer that died or stopped answering, an aborted session) throw
 // drench::Error, whose what() names the peer and the reason.
 #include <array>
@@ -29,12 +36,16 @@ struct Window {
   uint64_t index;
   double t;   // time at the window's start
   double dt;  // window length
+  uint32_t iteration = 0;  // 0: the first pass (keep a checkpoint); k > 0: the k-th repeat (restore it)
+  bool writes_checkpoint() const { return iteration == 0; }
+  bool reads_checkpoint() const { return iteration > 0; }
 };
 
 enum class CorrectionKind : uint32_t {
   velocity = 0,  // value = the corrected velocity v' of point `index`
   mass = 1,      // value[0] = the point's new mass (kg), from wetting; a fluid particle with 0 is removed
   emit = 2,      // value = the position of a new fluid particle (a drip from a wet cloth): see emitted()
+  impulse = 3,   // value = the impulse (N s) on point `index`: the input of the window's next repeat
 };
 
 // One correction of one point of this participant, as the coupler sends it. A window's list holds at most
@@ -85,13 +96,15 @@ class Participant {
   Participant& operator=(const Participant&) = delete;
 
   // Declares the role, the first window's point count, inverse masses (#points; copied into every
-  // window's state while the count stays the same) and, for meshes, #T x 3 triangles.
+  // window's state while the count stays the same) and, for meshes, #T x 3 triangles. repeats: this
+  // solver can redo a window from its start (see Window::iteration).
   void declare(Role role, size_t points, std::span<const double> inv_mass,
-               std::span<const std::array<int32_t, 3>> triangles = {});
+               std::span<const std::array<int32_t, 3>> triangles = {}, bool repeats = false);
   uint64_t windows() const;  // windows the session runs
   double dt() const;         // window length
 
-  // Blocks until the next window starts; nullopt when the session is over.
+  // Blocks until the next window starts, or returns the current one again with a higher iteration when
+  // the daemon asked for a repeat; nullopt when the session is over.
   std::optional<Window> next_window();
   // Buffers for this window's n points (n may change from one window to the next).
   State state(size_t n);
@@ -102,6 +115,11 @@ class Participant {
   // v[i] = v'[i]. x and v are #n x 3 doubles (the caller's arrays); returns the number of touched points.
   // Mass records are left to the caller: see mass_changes().
   size_t advance(std::span<double> x, std::span<double> v);
+  // After advance: false when the daemon asked for a repeat of this window (next_window() then returns
+  // it again with a higher iteration), true when the window is done.
+  bool window_complete() const;
+  // The last advance's records (valid until the next state() or advance()).
+  std::span<const CorrectionRecord> last_corrections() const;
   // This window's mass records (after advance), in point order; empty without wetting. A solver sets
   // the masses (a cloth: its node masses; a fluid: its particle masses, removing those set to 0) and
   // reports them in the next window's inv_mass.

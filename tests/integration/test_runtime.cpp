@@ -1,12 +1,16 @@
 // The runtime end to end: drench-coupler and real participant processes over shm and dds, compared bit
 // for bit with the in-process Coupler, and every fault of the runtime's contract (a peer killed with
 // SIGKILL, a peer that stops answering, bad declarations and bad data). Each test runs under a watchdog.
+#include <fcntl.h>
 #include <gtest/gtest.h>
+#include <sys/mman.h>
+#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cstring>
 #include <fstream>
 #include <nlohmann/json.hpp>
+#include <random>
 
 #include "child_process.hpp"
 #include "drench/coupling/coupler.hpp"
@@ -418,6 +422,175 @@ TEST(FaultShm, a_second_daemon_on_a_live_session_is_refused) {
   auto water = s.participant(peers[0]);
   EXPECT_EQ(daemon->wait_for(20s), 0) << daemon->log();
   EXPECT_EQ(water->wait_for(5s), 0) << water->log();
+  EXPECT_TRUE(leftover_segments(s.session()).empty());
+}
+
+// --- a hostile third process on the session's segments ------------------------------------------------
+
+// A segment of /dev/shm as a third process maps it, to write what no participant or daemon would.
+class Hostile {
+ public:
+  explicit Hostile(const std::string& name) {
+    fd_ = shm_open(("/" + name).c_str(), O_RDWR, 0);
+    struct stat st {};
+    if (fd_ >= 0 && fstat(fd_, &st) == 0) size_ = static_cast<size_t>(st.st_size);
+    void* p = size_ ? mmap(nullptr, size_, PROT_READ | PROT_WRITE, MAP_SHARED, fd_, 0) : MAP_FAILED;
+    base_ = p == MAP_FAILED ? nullptr : static_cast<char*>(p);
+  }
+  ~Hostile() {
+    if (base_) munmap(base_, size_);
+    if (fd_ >= 0) close(fd_);
+  }
+  explicit operator bool() const { return base_ != nullptr && size_ >= 4096; }
+  volatile uint64_t& u64(size_t offset) { return *reinterpret_cast<volatile uint64_t*>(base_ + offset); }
+  volatile uint32_t& u32(size_t offset) { return *reinterpret_cast<volatile uint32_t*>(base_ + offset); }
+  void fill_random(uint64_t seed) {
+    std::mt19937_64 rng(seed);
+    for (size_t i = 0; i + 8 <= size_; i += 8) u64(i) = rng();
+  }
+
+ private:
+  int fd_ = -1;
+  size_t size_ = 0;
+  char* base_ = nullptr;
+};
+// Byte offsets of the data segment header's fields (shm_link.cpp's DataHeader, written as a stranger would).
+constexpr size_t kRoleAt = 12, kCapacityAt = 16, kCountAt = 40, kCorrectionsAt = 56;
+
+// The /dev/shm name of the data segment in `session` whose header says role 1 (the fluid).
+std::string fluid_segment(const std::string& session) {
+  for (const std::string& n : leftover_segments(session)) {
+    Hostile h(n);
+    if (n.find(".s") != std::string::npos && h && h.u32(kRoleAt) == 1) return n;
+  }
+  return {};
+}
+
+void wait_until_stopped(pid_t pid) {
+  for (int i = 0; i < 500; ++i) {
+    std::ifstream in("/proc/" + std::to_string(pid) + "/stat");
+    std::string stat;
+    std::getline(in, stat);
+    const size_t close = stat.rfind(')');
+    if (close != std::string::npos && stat.substr(close + 2, 1) == "T") return;
+    std::this_thread::sleep_for(2ms);
+  }
+}
+
+// Every process ends within `limit`, by exit (no signal), with 2 or 3; the logs together name `field` of
+// participant 'water' (whichever side saw it first); no segment is left.
+void expect_clean_abort(const Session& s, Child& daemon, std::vector<std::unique_ptr<Child>>& kids,
+                        const std::string& field, Ms limit) {
+  std::string logs;
+  for (Child* c : {&daemon, kids[0].get(), kids[1].get(), kids[2].get()}) {
+    const auto rc = c->wait_for(limit);
+    ASSERT_TRUE(rc.has_value()) << "still running:\n" << c->log();
+    EXPECT_TRUE(*rc == 2 || *rc == 3) << "exit " << *rc << " (128 + signal?):\n" << c->log();
+    logs += c->log();
+  }
+  EXPECT_NE(logs.find("participant 'water'"), std::string::npos) << logs;
+  EXPECT_NE(logs.find(field), std::string::npos) << logs;
+  EXPECT_TRUE(leftover_segments(s.session()).empty());
+}
+
+std::vector<Peer> three_steady_peers() {
+  auto peers = three_peers();
+  peers[0].args = {"--points", "400", "--seed", "5"};  // no growth: one data segment generation
+  return peers;
+}
+
+// capacity + 2^61 makes 24 * capacity wrap to the old layout, so a huge count passed `count <= capacity`
+// and the daemon read far past the mapping (SIGSEGV). Stopping the daemon keeps the fluid from rewriting
+// count before the daemon reads it.
+TEST(FaultShm, a_capacity_that_wraps_the_layout_aborts_the_session_with_exit_2_naming_the_field) {
+  Watchdog dog(60s, "capacity wrap");
+  Session s("shm", "capacity");
+  const auto peers = three_steady_peers();
+  auto daemon = s.daemon(s.scene(peers, 3000));
+  std::vector<std::unique_ptr<Child>> kids;
+  for (const Peer& p : peers) kids.push_back(s.participant(p));
+  ASSERT_TRUE(kids[0]->wait_for_log("window 5\n", 20s)) << kids[0]->log();
+  Hostile h(fluid_segment(s.session()));
+  ASSERT_TRUE(h) << "no fluid data segment";
+  daemon->signal(SIGSTOP);
+  wait_until_stopped(daemon->pid());
+  h.u64(kCapacityAt) = h.u64(kCapacityAt) + (uint64_t{1} << 61);
+  h.u64(kCountAt) = uint64_t{1} << 60;
+  daemon->signal(SIGCONT);
+  const auto rc = daemon->wait_for(5s);
+  ASSERT_TRUE(rc.has_value()) << daemon->log();
+  EXPECT_EQ(*rc, 2) << daemon->log();
+  EXPECT_NE(daemon->log().find("participant 'water': data segment"), std::string::npos) << daemon->log();
+  EXPECT_NE(daemon->log().find("field 'capacity'"), std::string::npos) << daemon->log();
+  expect_clean_abort(s, *daemon, kids, "field 'capacity'", 3s);
+}
+
+// The participant's side: corrections() re-read the header's capacity and corrections unchecked. This test
+// is the daemon (in process), so the header can be written after scatter() and before the fluid reads it.
+TEST(FaultShm, a_participant_checks_its_header_before_it_reads_corrections) {
+  Watchdog dog(60s, "participant header");
+  Session s("shm", "corrections");
+  auto link = transport::make_coupler_link(s.uri(), {});
+  auto water = s.participant({"water", "sph", "fluid", {"--points", "100"}});
+  link->accept({"water"}, {10, 0.0, kDt});
+  link->begin_window({0, 0.0, kDt});
+  link->gather(0);  // the fluid published window 0 and waits for its corrections
+  water->signal(SIGSTOP);
+  wait_until_stopped(water->pid());
+  link->scatter(0, {});
+  Hostile h(fluid_segment(s.session()));
+  ASSERT_TRUE(h);
+  h.u64(kCapacityAt) = h.u64(kCapacityAt) + (uint64_t{1} << 61);
+  h.u64(kCorrectionsAt) = uint64_t{1} << 60;
+  water->signal(SIGCONT);
+  const auto rc = water->wait_for(5s);
+  ASSERT_TRUE(rc.has_value()) << water->log();
+  EXPECT_EQ(*rc, 2) << water->log();
+  EXPECT_NE(water->log().find("participant 'water': data segment"), std::string::npos) << water->log();
+  EXPECT_NE(water->log().find("field 'capacity'"), std::string::npos) << water->log();
+  link->finish("test over");
+  link.reset();
+  EXPECT_TRUE(leftover_segments(s.session()).empty());
+}
+
+// A truncated segment made every process that touched it die of SIGBUS, leaving every segment behind.
+TEST(FaultShm, a_data_segment_truncated_mid_run_ends_the_session_without_sigbus) {
+  Watchdog dog(60s, "truncate");
+  Session s("shm", "truncate");
+  const auto peers = three_steady_peers();
+  auto daemon = s.daemon(s.scene(peers, 3000));
+  std::vector<std::unique_ptr<Child>> kids;
+  for (const Peer& p : peers) kids.push_back(s.participant(p));
+  ASSERT_TRUE(kids[0]->wait_for_log("window 5\n", 20s)) << kids[0]->log();
+  const std::string seg = fluid_segment(s.session());
+  ASSERT_FALSE(seg.empty());
+  ASSERT_EQ(truncate(("/dev/shm/" + seg).c_str(), 4096), 0);
+  expect_clean_abort(s, *daemon, kids, "field 'bytes'", 5s);
+}
+
+// Garbage in the control segment's counters always looked "done": the participants spun forever.
+TEST(FaultShm, random_bytes_in_the_control_segment_end_every_process_within_5s) {
+  Watchdog dog(60s, "random control");
+  Session s("shm", "random");
+  const auto peers = three_steady_peers();
+  auto daemon = s.daemon(s.scene(peers, 3000));
+  std::vector<std::unique_ptr<Child>> kids;
+  for (const Peer& p : peers) kids.push_back(s.participant(p));
+  ASSERT_TRUE(kids[0]->wait_for_log("window 5\n", 20s)) << kids[0]->log();
+  {
+    Hostile control("drench." + s.session());
+    ASSERT_TRUE(control);
+    control.fill_random(17);
+  }
+  for (Child* c : {daemon.get(), kids[0].get(), kids[1].get(), kids[2].get()}) {
+    const auto rc = c->wait_for(5s);
+    ASSERT_TRUE(rc.has_value()) << "still running 5 s after the control segment was overwritten:\n"
+                                << c->log();
+    EXPECT_TRUE(*rc == 2 || *rc == 3) << "exit " << *rc << ":\n" << c->log();
+    if (*rc == 2) {
+      EXPECT_NE(c->log().find("field '"), std::string::npos) << c->log();
+    }
+  }
   EXPECT_TRUE(leftover_segments(s.session()).empty());
 }
 

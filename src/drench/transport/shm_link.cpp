@@ -9,11 +9,13 @@
 // mutex exists, so a process that dies can never leave a lock held. Waits spin briefly, then sleep on a
 // futex in the shared page with a short timeout, checking the peer's pid and heartbeat between sleeps.
 #include <dirent.h>
-#include <sched.h>
 #include <linux/futex.h>
+#include <sched.h>
+#include <sys/mman.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
+#include <algorithm>
 #include <atomic>
 #include <boost/interprocess/mapped_region.hpp>
 #include <boost/interprocess/shared_memory_object.hpp>
@@ -21,10 +23,11 @@
 #include <csignal>
 #include <cstdio>
 #include <cstring>
-#include <algorithm>
 #include <ctime>
+#include <mutex>
 #include <optional>
 #include <thread>
+#include <utility>
 
 #include "drench/transport/link.hpp"
 
@@ -98,16 +101,29 @@ struct DataHeader {
 };
 
 struct DataLayout {
-  size_t x0, x1, w, tri, corr, bytes;
-  DataLayout(uint64_t capacity, uint64_t triangles) {
-    x0 = sizeof(DataHeader);
-    x1 = x0 + 24 * capacity;
-    w = x1 + 24 * capacity;
-    tri = w + 8 * capacity;
-    corr = (tri + 12 * triangles + 31) / 32 * 32;
-    bytes = corr + sizeof(WireCorrection) * max_corrections(capacity);
-  }
+  uint64_t x0, x1, w, tri, corr, bytes;
 };
+// Where a data segment's arrays lie for `capacity` points and `triangles` triangles; nullopt when the
+// sizes do not fit in 64 bits. Header values are untrusted: 24 * (capacity + 2^61) wraps to 24 * capacity.
+std::optional<DataLayout> data_layout(uint64_t capacity, uint64_t triangles) {
+  bool wraps = false;
+  auto after = [&](uint64_t start, uint64_t n, uint64_t size) {
+    uint64_t bytes = 0, end = 0;
+    wraps |= __builtin_mul_overflow(n, size, &bytes) || __builtin_add_overflow(start, bytes, &end);
+    return end;
+  };
+  DataLayout l{};
+  l.x0 = sizeof(DataHeader);
+  l.x1 = after(l.x0, capacity, 24);
+  l.w = after(l.x1, capacity, 24);
+  l.tri = after(l.w, capacity, 8);
+  l.corr = after(after(l.tri, triangles, 12), 1, 31) / 32 * 32;
+  const uint64_t records =
+      after(3 * kMaxEmitsPerWindow, capacity, kMaxCorrectionsPerPoint);  // max_corrections()
+  l.bytes = after(l.corr, records, sizeof(WireCorrection));
+  if (wraps) return std::nullopt;
+  return l;
+}
 
 std::string control_name(const std::string& session) { return "drench." + session; }
 std::string data_name(const std::string& session, int slot, uint64_t gen) {
@@ -153,16 +169,31 @@ bool peer_dead(const std::atomic<int32_t>& pid, const std::atomic<int64_t>& beat
 }
 
 // Waits until done() holds. Between sleeps on `bell`, check() may throw (a dead peer, an aborted
-// session); past `limit` a timeout names `peer`.
+// session, a corrupted segment); past `limit` a timeout names `peer`. check() runs at least every
+// kCheckEvery across calls (`last_check`), also when done() holds at once: counters that a third process
+// filled with garbage always look done, and only check() can tell.
 template <class Done, class Check>
 void wait_until(std::atomic<uint32_t>& bell, Done done, Check check, std::chrono::milliseconds limit,
-                const std::string& peer, const std::string& what, const volatile std::sig_atomic_t* cancel) {
+                const std::string& peer, const std::string& what, const volatile std::sig_atomic_t* cancel,
+                Clock::time_point& last_check) {
+  auto check_all = [&](Clock::time_point now) {
+    check();
+    last_check = now;
+    if (cancel && *cancel)
+      throw TransportError(TransportError::Kind::aborted, {},
+                           "interrupted while waiting for " + peer + " (" + what + ")");
+  };
+  auto checked_done = [&] {
+    if (!done()) return false;
+    if (const auto now = Clock::now(); now - last_check >= kCheckEvery) check_all(now);
+    return true;
+  };
   // Spin for a few tens of microseconds first: an answer that comes that fast is not worth a sleep and a
   // wake-up (each costs the scheduler's latency), one that takes longer is.
   // Yielding while spinning lets a peer that shares this core (2 cores, several processes) run at once.
   const auto start = Clock::now();
   for (int spin = 0;; ++spin) {
-    if (done()) return;
+    if (checked_done()) return;
     if (spin < 256) {
       __builtin_ia32_pause();
     } else {
@@ -174,13 +205,10 @@ void wait_until(std::atomic<uint32_t>& bell, Done done, Check check, std::chrono
   auto next_check = start + kCheckEvery;
   for (;;) {
     const uint32_t seen = bell.load(std::memory_order_acquire);
-    if (done()) return;
+    if (checked_done()) return;
     const auto now = Clock::now();
     if (now >= next_check) {
-      check();
-      if (cancel && *cancel)
-        throw TransportError(TransportError::Kind::aborted, {},
-                             "interrupted while waiting for " + peer + " (" + what + ")");
+      check_all(now);
       if (now - start > limit)
         throw TransportError(TransportError::Kind::timeout, peer,
                              (peer == kDaemon ? peer : "participant '" + peer + "'") + " did not answer within " +
@@ -210,18 +238,105 @@ void remove_session_segments(const std::string& session) {
   }
 }
 
-// A mapped segment, created or opened.
+// A third process that truncates a mapped segment turns every access past the new end into SIGBUS. The
+// handler below puts private zero pages in place of a registered mapping (as Wayland compositors do for
+// client buffers) and marks it, so the access goes on and the segment's next check() reports the fault.
+struct MappedRange {
+  std::atomic<uintptr_t> base{0};
+  std::atomic<size_t> size{0};
+  std::atomic<bool> faulted{false};
+};
+constexpr int kMaxRanges = 128;
+MappedRange g_ranges[kMaxRanges];
+struct sigaction g_previous_sigbus;
+
+extern "C" void on_sigbus(int sig, siginfo_t* info, void* context) {
+  const auto a = reinterpret_cast<uintptr_t>(info->si_addr);
+  for (MappedRange& r : g_ranges) {
+    const uintptr_t base = r.base.load();
+    const size_t size = r.size.load();
+    if (base == 0 || a < base || a - base >= size) continue;
+    mmap(reinterpret_cast<void*>(base), size, PROT_READ | PROT_WRITE, MAP_FIXED | MAP_PRIVATE | MAP_ANONYMOUS,
+         -1, 0);
+    r.faulted.store(true);
+    return;
+  }
+  // Not ours: what the process had before decides (by default the fault repeats and kills it).
+  if (g_previous_sigbus.sa_flags & SA_SIGINFO) return g_previous_sigbus.sa_sigaction(sig, info, context);
+  sigaction(SIGBUS, &g_previous_sigbus, nullptr);
+}
+
+// Registers a mapping with the SIGBUS handler for as long as it lives (movable, like the mapping).
+class BusGuard {
+ public:
+  BusGuard() = default;
+  BusGuard(void* base, size_t size) {
+    static std::once_flag installed;
+    std::call_once(installed, [] {
+      struct sigaction sa {};
+      sa.sa_sigaction = on_sigbus;
+      sa.sa_flags = SA_SIGINFO;
+      sigemptyset(&sa.sa_mask);
+      sigaction(SIGBUS, &sa, &g_previous_sigbus);
+    });
+    for (int i = 0; i < kMaxRanges && i_ < 0; ++i) {
+      uintptr_t free = 0;
+      if (g_ranges[i].base.compare_exchange_strong(free, reinterpret_cast<uintptr_t>(base))) {
+        g_ranges[i].faulted.store(false);
+        g_ranges[i].size.store(size);
+        i_ = i;
+      }
+    }
+    if (i_ < 0) throw TransportError(TransportError::Kind::system, {}, "shm: more than 128 segments mapped");
+  }
+  BusGuard(BusGuard&& o) noexcept : i_(std::exchange(o.i_, -1)) {}
+  BusGuard& operator=(BusGuard&& o) noexcept {
+    release();
+    i_ = std::exchange(o.i_, -1);
+    return *this;
+  }
+  ~BusGuard() { release(); }
+  bool faulted() const { return i_ >= 0 && g_ranges[i_].faulted.load(); }
+
+ private:
+  void release() {
+    if (i_ < 0) return;
+    g_ranges[i_].size.store(0);
+    g_ranges[i_].base.store(0);
+    i_ = -1;
+  }
+  int i_ = -1;
+};
+
+// A mapped segment, created or opened. The file stays open so that check() can fstat it: a segment is
+// used only up to what it holds now, never up to what it held when mapped.
 struct Segment {
   std::string name;
+  bip::shared_memory_object shm;
   bip::mapped_region region;
+  BusGuard guard;  // after region: unregistered before the unmap
   void* base() const { return region.get_address(); }
   size_t size() const { return region.get_size(); }
+
+  // Why the first `need` bytes cannot be used ("" when they can): the mapping is shorter, the file was
+  // truncated since (fstat), or a page of it already faulted.
+  std::string check(uint64_t need) const {
+    bip::offset_t now = 0;
+    if (guard.faulted()) return "was truncated while in use (a page of it faulted)";
+    if (!shm.get_size(now) || now < 0 || static_cast<uint64_t>(now) < std::min<uint64_t>(need, size()))
+      return "was truncated to " + std::to_string(now) + " bytes while in use";
+    if (need > size())
+      return "is " + std::to_string(size()) + " bytes, its header needs " + std::to_string(need);
+    return {};
+  }
 
   static Segment create(const std::string& name, size_t bytes) {
     bip::permissions perm(0600);
     bip::shared_memory_object shm(bip::create_only, name.c_str(), bip::read_write, perm);
     shm.truncate(static_cast<bip::offset_t>(bytes));
-    Segment s{name, bip::mapped_region(shm, bip::read_write)};
+    bip::mapped_region region(shm, bip::read_write);
+    BusGuard guard(region.get_address(), region.get_size());
+    Segment s{name, std::move(shm), std::move(region), std::move(guard)};
     std::memset(s.base(), 0, bytes);
     return s;
   }
@@ -230,7 +345,9 @@ struct Segment {
       bip::shared_memory_object shm(bip::open_only, name.c_str(), bip::read_write);
       bip::offset_t size = 0;
       if (!shm.get_size(size) || size == 0) return std::nullopt;
-      return Segment{name, bip::mapped_region(shm, bip::read_write)};
+      bip::mapped_region region(shm, bip::read_write);
+      BusGuard guard(region.get_address(), region.get_size());
+      return Segment{name, std::move(shm), std::move(region), std::move(guard)};
     } catch (const bip::interprocess_exception&) {
       return std::nullopt;
     }
@@ -264,12 +381,58 @@ T* at(const Segment& s, size_t offset) {
   return reinterpret_cast<T*>(static_cast<char*>(s.base()) + offset);
 }
 
+// A copy of a data segment's header with every field checked against the mapping (DESIGN §3: all that
+// is read from shared memory is untrusted): `triangles` as declared, the layout of `capacity` inside the
+// segment, count <= capacity, corrections <= max_corrections(capacity). Throws bad_input naming `who` and
+// the field; use only the copy, never the header again.
+struct CheckedHeader {
+  DataHeader h;
+  DataLayout layout;
+};
+CheckedHeader checked_header(const Segment& seg, uint64_t triangles, const std::string& who) {
+  auto bad = [&](const std::string& why) {
+    throw TransportError(TransportError::Kind::bad_input, {},
+                         who + ": data segment " + seg.name + ": " + why);
+  };
+  if (const std::string why = seg.check(sizeof(DataHeader)); !why.empty())
+    bad("field 'bytes': the segment " + why);
+  CheckedHeader c{};
+  std::memcpy(&c.h, seg.base(), sizeof c.h);
+  const DataHeader& h = c.h;
+  if (h.magic != kDataMagic) bad("field 'magic': not a drench data segment");
+  if (h.triangles != triangles)
+    bad("field 'triangles' is " + std::to_string(h.triangles) + ", the declaration has " +
+        std::to_string(triangles));
+  const std::optional<DataLayout> l = data_layout(h.capacity, h.triangles);
+  if (!l) bad("field 'capacity' is " + std::to_string(h.capacity) + ": its arrays do not fit in 64 bits");
+  if (l->bytes > seg.size())
+    bad("field 'capacity' is " + std::to_string(h.capacity) + ": it needs " + std::to_string(l->bytes) +
+        " bytes, the segment has " + std::to_string(seg.size()));
+  if (h.bytes != l->bytes)
+    bad("field 'bytes' is " + std::to_string(h.bytes) + ", the layout of its capacity is " +
+        std::to_string(l->bytes));
+  if (const std::string why = seg.check(l->bytes); !why.empty()) bad("field 'bytes': the segment " + why);
+  if (h.count > h.capacity)
+    bad("field 'count' is " + std::to_string(h.count) + ", more than the capacity " +
+        std::to_string(h.capacity));
+  if (h.corrections > max_corrections(h.capacity))
+    bad("field 'corrections' is " + std::to_string(h.corrections) + ", more than the segment holds (" +
+        std::to_string(max_corrections(h.capacity)) + ")");
+  c.layout = *l;
+  return c;
+}
+
+// A peer's heartbeat from the future cannot be a clock's: a third process wrote it.
+bool beat_from_future(const std::atomic<int64_t>& beat, std::chrono::milliseconds limit) {
+  return beat.load(std::memory_order_acquire) - now_ns() > std::chrono::nanoseconds(limit).count();
+}
+
 // ---------------------------------------------------------------------------------------------------
 class ShmParticipant final : public ParticipantLink {
  public:
   ShmParticipant(const Uri& uri, const Deadlines& d) : session_(uri.session), limits_(d) {}
   ~ShmParticipant() override {
-    if (slot_ >= 0) leave("participant link destroyed");
+    if (slot_ >= 0) leave(failure_.empty() ? "participant link destroyed" : failure_);
   }
 
   Welcome join(const Declaration& d) override {
@@ -285,6 +448,7 @@ class ShmParticipant final : public ParticipantLink {
         auto* c = static_cast<Control*>(s->base());
         if (c->magic == kControlMagic && !peer_dead(c->daemon_pid, c->daemon_beat_ns, limits_.heartbeat) &&
             c->session_state.load() == kJoining) {
+          daemon_pid_ = c->daemon_pid.load();
           control_seg_ = std::move(*s);
           break;
         }
@@ -323,12 +487,13 @@ class ShmParticipant final : public ParticipantLink {
     ring(control_->daemon_bell);
     wait_until(
         s.bell, [&] { return s.state.load(std::memory_order_acquire) != kDeclared; }, [&] { check_daemon(); },
-        limits_.join, kDaemon, "accepting " + who, limits_.cancel);
+        limits_.join, kDaemon, "accepting " + who, limits_.cancel, last_check_);
     if (s.state.load() == kRefused) {
       const std::string why = read_name(s.message, sizeof s.message);
       release_slot();
       throw TransportError(TransportError::Kind::refused, kDaemon, why);
     }
+    accepted_ = true;
     return Welcome{control_->windows, control_->t0, control_->dt0};
   }
 
@@ -340,7 +505,8 @@ class ShmParticipant final : public ParticipantLink {
           return control_->window_seq.load(std::memory_order_acquire) >= want ||
                  control_->session_state.load(std::memory_order_acquire) >= kFinished;
         },
-        [&] { check_daemon(); }, limits_.window, kDaemon, "announcing window " + std::to_string(window_), limits_.cancel);
+        [&] { check_daemon(); }, limits_.window, kDaemon, "announcing window " + std::to_string(window_),
+        limits_.cancel, last_check_);
     if (control_->window_seq.load(std::memory_order_acquire) >= want) {
       window_ = want;
       return WindowInfo{window_ - 1, control_->t, control_->dt};
@@ -350,13 +516,18 @@ class ShmParticipant final : public ParticipantLink {
   }
 
   StateBuffers state(uint64_t n) override {
-    if (n > header_of(data_)->capacity) map_generation(std::max<uint64_t>(n, 2 * header_of(data_)->capacity), gen_ + 1);
+    if (n > capacity_)
+      map_generation(std::max(n, 2 * capacity_), gen_ + 1);  // capacity_ < 2^64 / 56: no wrap
     count_ = n;
-    const DataLayout l(header_of(data_)->capacity, decl_.triangles.size());
-    return StateBuffers{{at<double>(data_, l.x0), 3 * n}, {at<double>(data_, l.x1), 3 * n}, {at<double>(data_, l.w), n}};
+    return StateBuffers{{at<double>(data_, layout_.x0), 3 * n},
+                        {at<double>(data_, layout_.x1), 3 * n},
+                        {at<double>(data_, layout_.w), n}};
   }
 
   void publish() override {
+    // A segment truncated under the solver's writes (the SIGBUS handler took its pages) must not count.
+    if (const std::string why = data_.check(layout_.bytes); !why.empty())
+      bad("data segment " + data_.name + ": field 'bytes': the segment " + why);
     DataHeader* h = header_of(data_);
     h->count = count_;
     h->window = window_ - 1;
@@ -368,11 +539,23 @@ class ShmParticipant final : public ParticipantLink {
   std::span<const WireCorrection> corrections() override {
     Slot& s = control_->slot[slot_];
     wait_until(
-        s.bell, [&] { return s.corrected.load(std::memory_order_acquire) >= window_; }, [&] { check_daemon(); },
-        limits_.window, kDaemon, "corrections of window " + std::to_string(window_ - 1), limits_.cancel);
-    const DataHeader* h = header_of(data_);
-    const DataLayout l(h->capacity, decl_.triangles.size());
-    return {at<const WireCorrection>(data_, l.corr), std::min<uint64_t>(h->corrections, max_corrections(h->capacity))};
+        s.bell, [&] { return s.corrected.load(std::memory_order_acquire) >= window_; },
+        [&] { check_daemon(); }, limits_.window, kDaemon,
+        "corrections of window " + std::to_string(window_ - 1), limits_.cancel, last_check_);
+    if (const uint64_t c = s.corrected.load(std::memory_order_acquire); c != window_)
+      bad("control segment: field 'corrected' is " + std::to_string(c) + ", expected " +
+          std::to_string(window_));
+    CheckedHeader c;
+    try {
+      c = checked_header(data_, decl_.triangles.size(), "participant '" + decl_.name + "'");
+    } catch (const TransportError& e) {
+      failure_ = e.what();
+      throw;
+    }
+    if (c.h.capacity != capacity_)
+      bad("data segment " + data_.name + ": field 'capacity' is " + std::to_string(c.h.capacity) +
+          ", this participant made it " + std::to_string(capacity_));
+    return {at<const WireCorrection>(data_, layout_.corr), c.h.corrections};
   }
 
   void leave(const std::string& error) override {
@@ -391,7 +574,9 @@ class ShmParticipant final : public ParticipantLink {
 
  private:
   void map_generation(uint64_t capacity, uint64_t gen) {
-    const DataLayout l(capacity, decl_.triangles.size());
+    const std::optional<DataLayout> layout = data_layout(capacity, decl_.triangles.size());
+    if (!layout) bad("state(" + std::to_string(capacity) + "): that many points do not fit in memory");
+    const DataLayout& l = *layout;
     const std::string name = data_name(session_, slot_, gen);
     bip::shared_memory_object::remove(name.c_str());  // a stale one of a dead process
     Segment seg = Segment::create(name, l.bytes);
@@ -407,11 +592,15 @@ class ShmParticipant final : public ParticipantLink {
       std::memcpy(at<char>(seg, l.tri), decl_.triangles.data(), 12 * decl_.triangles.size());
     if (!data_.name.empty()) bip::shared_memory_object::remove(data_.name.c_str());
     data_ = std::move(seg);
+    capacity_ = capacity;
+    layout_ = l;
     gen_ = gen;
     control_->slot[slot_].generation.store(gen, std::memory_order_release);
   }
 
+  // Throws when the daemon died, aborted the session, or the control segment says what no daemon writes.
   void check_daemon() {
+    check_control();
     const uint32_t st = control_->session_state.load(std::memory_order_acquire);
     if (st == kAborted)
       throw TransportError(TransportError::Kind::aborted, kDaemon,
@@ -419,6 +608,37 @@ class ShmParticipant final : public ParticipantLink {
     if (const std::string why = peer_failure(control_->daemon_pid, control_->daemon_beat_ns, limits_.heartbeat);
         !why.empty())
       throw TransportError(TransportError::Kind::peer_died, kDaemon, "drench-coupler " + why);
+  }
+
+  // The control segment's fields against what this participant knows (DESIGN §3: shared memory is untrusted).
+  void check_control() {
+    auto field = [&](const char* name, uint64_t is, const std::string& expected) {
+      bad("control segment: field '" + std::string(name) + "' is " + std::to_string(is) + ", expected " +
+          expected);
+    };
+    if (const std::string why = control_seg_.check(sizeof(Control)); !why.empty())
+      bad("control segment: field 'bytes': the segment " + why);
+    if (control_->magic != kControlMagic) field("magic", control_->magic, "the drench magic");
+    if (const uint32_t st = control_->session_state.load(); st > kAborted) field("session_state", st, "0..3");
+    if (const int32_t p = control_->daemon_pid.load(); p != daemon_pid_)
+      field("daemon_pid", static_cast<uint32_t>(p), std::to_string(daemon_pid_));
+    if (beat_from_future(control_->daemon_beat_ns, limits_.heartbeat))
+      field("daemon_beat_ns", static_cast<uint64_t>(control_->daemon_beat_ns.load()),
+            "a time not in the future");
+    if (!accepted_) return;
+    const Slot& s = control_->slot[slot_];
+    if (const uint32_t st = s.state.load(); st != kAccepted)
+      field("slot.state", st, std::to_string(kAccepted));
+    if (const uint64_t w = control_->window_seq.load(); w < window_ || w > window_ + 1)
+      field("window_seq", w, std::to_string(window_) + " or " + std::to_string(window_ + 1));
+    if (const uint64_t c = s.corrected.load(); c > window_ || c + 1 < window_)
+      field("slot.corrected", c, "at most " + std::to_string(window_));
+  }
+
+  // Throws bad_input; the message is also what the daemon is told when this link is destroyed.
+  [[noreturn]] void bad(const std::string& why) {
+    failure_ = "participant '" + decl_.name + "': " + why;
+    throw TransportError(TransportError::Kind::bad_input, {}, failure_);
   }
 
   void release_slot() {
@@ -434,7 +654,12 @@ class ShmParticipant final : public ParticipantLink {
   Segment control_seg_, data_;
   Control* control_ = nullptr;
   int slot_ = -1;
-  uint64_t gen_ = 0, window_ = 0, count_ = 0;
+  int32_t daemon_pid_ = 0;
+  bool accepted_ = false;
+  uint64_t gen_ = 0, window_ = 0, count_ = 0, capacity_ = 0;
+  DataLayout layout_{};
+  std::string failure_;
+  Clock::time_point last_check_{};
   std::optional<Heartbeat> heartbeat_;
 };
 
@@ -539,34 +764,34 @@ class ShmCoupler final : public CouplerLink {
     Slot& s = control_->slot[m.slot];
     wait_until(
         control_->daemon_bell, [&] { return s.published.load(std::memory_order_acquire) >= window_; },
-        [&] { check_member(m); }, limits_.window, m.name, "state of window " + std::to_string(window_ - 1), limits_.cancel);
+        [&] { check_member(m); }, limits_.window, m.name, "state of window " + std::to_string(window_ - 1),
+        limits_.cancel, last_check_);
+    if (const uint64_t p = s.published.load(std::memory_order_acquire); p != window_)
+      bad(m, "control segment: field 'published' is " + std::to_string(p) + ", expected " +
+                 std::to_string(window_));
     const uint64_t gen = s.generation.load(std::memory_order_acquire);
     if (!m.data || gen != m.generation) {
       m.data = Segment::open(data_name(session_, m.slot, gen));
       m.generation = gen;
-      if (!m.data) bad(m, "its data segment generation " + std::to_string(gen) + " does not exist");
+      if (!m.data)
+        bad(m, "control segment: field 'generation': data segment generation " + std::to_string(gen) +
+                   " does not exist");
+      m.capacity = checked_header(*m.data, m.triangles, "participant '" + m.name + "'").h.capacity;
     }
-    const DataHeader* h = header_of(*m.data);
-    if (m.data->size() < sizeof(DataHeader) || h->magic != kDataMagic) bad(m, "field 'header': not a drench segment");
-    const DataLayout l(h->capacity, h->triangles);
-    if (h->triangles != m.triangles || l.bytes > m.data->size())
-      bad(m, "field 'capacity': the segment is smaller than its header says");
-    if (h->count > h->capacity)
-      bad(m, "field 'count' is " + std::to_string(h->count) + ", more than the capacity " + std::to_string(h->capacity));
-    const uint64_t n = h->count;
-    return StateView{h->window,
-                     {at<const double>(*m.data, l.x0), 3 * n},
-                     {at<const double>(*m.data, l.x1), 3 * n},
-                     {at<const double>(*m.data, l.w), n}};
+    const CheckedHeader c = checked(m);
+    const uint64_t n = c.h.count;
+    return StateView{c.h.window,
+                     {at<const double>(*m.data, c.layout.x0), 3 * n},
+                     {at<const double>(*m.data, c.layout.x1), 3 * n},
+                     {at<const double>(*m.data, c.layout.w), n}};
   }
 
   void scatter(size_t i, std::span<const WireCorrection> c) override {
     MemberState& m = members_.at(i);
-    DataHeader* h = header_of(*m.data);
-    const DataLayout l(h->capacity, h->triangles);
-    if (c.size() > max_corrections(h->capacity)) bad(m, "more corrections than the segment holds");
-    std::memcpy(at<WireCorrection>(*m.data, l.corr), c.data(), c.size_bytes());
-    h->corrections = c.size();
+    const CheckedHeader h = checked(m);  // again: a third process may have written it since gather()
+    if (c.size() > max_corrections(h.h.capacity)) bad(m, "more corrections than the segment holds");
+    std::memcpy(at<WireCorrection>(*m.data, h.layout.corr), c.data(), c.size_bytes());
+    header_of(*m.data)->corrections = c.size();
     Slot& s = control_->slot[m.slot];
     s.corrected.store(window_, std::memory_order_release);
     ring(s.bell);
@@ -602,7 +827,7 @@ class ShmCoupler final : public CouplerLink {
     int pid = 0;
     std::string name;
     uint64_t triangles = 0;
-    uint64_t generation = 0;
+    uint64_t generation = 0, capacity = 0;
     std::optional<Segment> data;
   };
 
@@ -613,22 +838,42 @@ class ShmCoupler final : public CouplerLink {
     const std::string who = "participant '" + d.name + "': ";
     auto seg = Segment::open(data_name(session_, i, s.generation.load()));
     if (!seg || seg->size() < sizeof(DataHeader)) return who + "field 'segment': its data segment is missing";
-    const DataHeader* h = header_of(*seg);
-    if (h->magic != kDataMagic) return who + "field 'magic': not a drench data segment";
-    d.protocol_version = h->protocol_version;
-    d.role = static_cast<Role>(h->role);
-    d.points = h->declared_points;
-    if (h->capacity > (uint64_t(1) << 34) || h->triangles > (uint64_t(1) << 34))
-      return who + "field 'capacity': implausible size";
-    const DataLayout l(h->capacity, h->triangles);
-    if (l.bytes > seg->size()) return who + "field 'triangles': the segment is smaller than its header says";
-    d.triangles.resize(h->triangles);
-    if (h->triangles) std::memcpy(d.triangles.data(), at<const char>(*seg, l.tri), 12 * h->triangles);
+    DataHeader h;
+    std::memcpy(&h, seg->base(), sizeof h);
+    CheckedHeader c;
+    try {
+      c = checked_header(*seg, h.triangles, "participant '" + d.name + "'");  // its triangles as it says
+    } catch (const TransportError& e) {
+      return e.what();
+    }
+    d.protocol_version = c.h.protocol_version;
+    d.role = static_cast<Role>(c.h.role);
+    d.points = c.h.declared_points;
+    d.triangles.resize(c.h.triangles);
+    if (c.h.triangles)
+      std::memcpy(d.triangles.data(), at<const char>(*seg, c.layout.tri), 12 * c.h.triangles);
     return check_declaration(d);
   }
 
+  // Throws when member m left, died, or its slot says what no participant writes (shared memory is
+  // untrusted).
   void check_member(const MemberState& m) {
+    if (const std::string why = control_seg_.check(sizeof(Control)); !why.empty())
+      bad(m, "control segment: field 'bytes': the segment " + why);
     const Slot& s = control_->slot[m.slot];
+    auto field = [&](const char* name, uint64_t is, const std::string& expected) {
+      bad(m, "control segment: field '" + std::string(name) + "' is " + std::to_string(is) + ", expected " +
+                 expected);
+    };
+    if (const uint32_t st = s.state.load(); st != kAccepted && st != kLeft)
+      field("slot.state", st, "accepted or left");
+    if (const int32_t p = s.pid.load(); p != m.pid)
+      field("slot.pid", static_cast<uint32_t>(p), std::to_string(m.pid));
+    if (const uint64_t p = s.published.load(); p > window_ || p + 1 < window_)
+      field("slot.published", p,
+            std::to_string(window_ ? window_ - 1 : 0) + " or " + std::to_string(window_));
+    if (beat_from_future(s.beat_ns, limits_.heartbeat))
+      field("slot.beat_ns", static_cast<uint64_t>(s.beat_ns.load()), "a time not in the future");
     if (s.state.load(std::memory_order_acquire) == kLeft) {
       const std::string why = read_name(s.message, sizeof s.message);
       throw TransportError(TransportError::Kind::peer_died, m.name,
@@ -642,6 +887,15 @@ class ShmCoupler final : public CouplerLink {
     throw TransportError(TransportError::Kind::bad_input, m.name, "participant '" + m.name + "': " + why);
   }
 
+  // Member m's header, checked, with the capacity its generation had when first seen.
+  CheckedHeader checked(const MemberState& m) {
+    CheckedHeader c = checked_header(*m.data, m.triangles, "participant '" + m.name + "'");
+    if (c.h.capacity != m.capacity)
+      bad(m, "data segment " + m.data->name + ": field 'capacity' is " + std::to_string(c.h.capacity) +
+                 ", it was " + std::to_string(m.capacity) + " when the segment appeared");
+    return c;
+  }
+
   std::string session_;
   Deadlines limits_;
   Segment control_seg_;
@@ -650,6 +904,7 @@ class ShmCoupler final : public CouplerLink {
   std::vector<MemberState> members_;
   std::vector<std::string> refusals_;
   uint64_t window_ = 0;
+  Clock::time_point last_check_{};
   bool finished_ = false;
 };
 

@@ -249,6 +249,41 @@ TEST_P(DrenchRun, ctrl_c_stops_every_child_and_keeps_the_frames) {
   EXPECT_TRUE(fs::exists(d.dir / "out" / "frames" / "water_00001.vtk")) << run.log();
 }
 
+// --- faults: deep JSON -----------------------------------------------------------------------------
+
+// 100,000 nested brackets overflowed the stack of every process that read the scene (dump() in an error
+// message, a recursive copy). Refused while parsing, with exit 2 naming the file, by each of them.
+TEST(DrenchRunFaultInput, json_nested_100000_deep_is_refused_with_exit_2_by_every_process) {
+  Watchdog dog(90s, "deep json");
+  RunDir d("deep");
+  std::string text = small_scene().dump();
+  text.insert(text.size() - 1, ", \"deep\": " + std::string(100000, '[') + std::string(100000, ']'));
+  const fs::path scene = d.dir / "deep.json";
+  std::ofstream(scene) << text;
+  const std::string uri = "shm://deep-" + std::to_string(getpid());
+  const std::vector<std::vector<std::string>> commands = {
+      {kBin + "/drench", "run", scene.string(), "--out", (d.dir / "out").string()},
+      {kBin + "/drench-coupler", scene.string(), "--uri", uri},
+      {kBin + "/drench-sph", scene.string(), "--participant", "water", "--uri", uri},
+      {kBin + "/drench-cloth", scene.string(), "--participant", "cloth", "--uri", uri},
+      {kBin + "/drench-mesh", scene.string(), "--participant", "plate", "--uri", uri},
+      // --set values go through the same parser (60,000 levels: one argument holds at most 128 KiB).
+      {kBin + "/drench", "run", d.scene(small_scene()).string(), "--out", (d.dir / "out").string(), "--set",
+       "coupling.deep=" + std::string(60000, '[') + std::string(60000, ']')},
+  };
+  for (size_t i = 0; i < commands.size(); ++i) {
+    Child c(commands[i], d.dir / ("deep" + std::to_string(i) + ".log"));
+    const auto rc = c.wait_for(30s);
+    ASSERT_TRUE(rc.has_value()) << commands[i][0];
+    EXPECT_EQ(*rc, 2) << commands[i][0] << " " << commands[i][1] << ":\n" << c.log().substr(0, 2000);
+    EXPECT_NE(c.log().find("nesting deeper than 64 levels"), std::string::npos) << c.log().substr(0, 2000);
+    EXPECT_NE(c.log().find(i + 1 < commands.size() ? scene.string() : (d.dir / "scene.json").string()),
+              std::string::npos)
+        << "the message does not name the file: " << c.log().substr(0, 2000);
+  }
+  EXPECT_FALSE(fs::exists(d.dir / "out")) << "something started";
+}
+
 INSTANTIATE_TEST_SUITE_P(Transports, DrenchRun, ::testing::Values("shm", "dds"));
 
 }  // namespace

@@ -9,6 +9,24 @@ namespace {
 
 using nlohmann::json;
 
+// Deeper documents are refused while parsing, before anything recursive (dump(), a copy, the readers)
+// touches them: 100,000 nested brackets overflow the stack of every process that reads the scene.
+constexpr int kMaxDepth = 64;
+
+// json::parse of `in` (a stream or a string) that throws SceneError naming `what` at nesting level 65.
+template <class Input>
+json parse_bounded(Input&& in, const std::string& what, bool allow_exceptions) {
+  const json::parser_callback_t limit = [&](int depth, json::parse_event_t event, json&) {
+    // depth counts the containers around this one: the outermost object starts at depth 0.
+    if ((event == json::parse_event_t::object_start || event == json::parse_event_t::array_start) &&
+        depth >= kMaxDepth)
+      throw SceneError(what + ": nesting deeper than " + std::to_string(kMaxDepth) +
+                       " levels of arrays and objects; refused");
+    return true;
+  };
+  return json::parse(std::forward<Input>(in), limit, allow_exceptions);
+}
+
 // Reads one JSON object, checking every key it knows and refusing the rest.
 class Reader {
  public:
@@ -105,7 +123,7 @@ void apply_override(json& root, const std::string& assignment, const std::filesy
   if (eq == std::string::npos || eq == 0)
     throw SceneError(file.string() + ": --set '" + assignment + "' must be key.path=value");
   const std::string path = assignment.substr(0, eq), text = assignment.substr(eq + 1);
-  json value = json::parse(text, nullptr, false);
+  json value = parse_bounded(text, file.string() + ": --set '" + path + "'", false);
   if (value.is_discarded()) value = text;
   json* node = &root;
   size_t start = 0;
@@ -363,7 +381,7 @@ Scene load_scene(const std::filesystem::path& file, const std::vector<std::strin
   if (!in) throw SceneError(file.string() + ": cannot open the scene file");
   json j;
   try {
-    j = json::parse(in);
+    j = parse_bounded(in, file.string(), true);
   } catch (const json::exception& e) {
     // e.what(): "[json.exception.parse_error.101] parse error at line L, column C: ..." or out_of_range.406
     const std::string what = e.what();

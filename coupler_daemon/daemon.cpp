@@ -1,11 +1,15 @@
 #include "daemon.hpp"
 
+#include <unistd.h>
+
 #include <algorithm>
 #include <chrono>
 #include <csignal>
 #include <fstream>
 #include <iostream>
 #include <optional>
+#include <stop_token>
+#include <thread>
 
 #include "drench/coupling/coupler.hpp"
 #include "drench/coupling/leak_verifier.hpp"
@@ -22,6 +26,28 @@ using Clock = std::chrono::steady_clock;
 
 volatile std::sig_atomic_t g_stop = 0;
 extern "C" void on_signal(int) { g_stop = 1; }
+
+// Raises g_stop, as SIGTERM would, once the parent `pid` (drench run) is gone: a launcher killed with
+// SIGKILL must not leave its session running (its children's PR_SET_PDEATHSIG is the other half).
+class ParentWatch {
+ public:
+  explicit ParentWatch(int pid) : pid_(pid) {
+    if (pid > 0) thread_ = std::jthread([this](std::stop_token stop) { run(stop); });
+  }
+  // Reparented: the parent exited, whatever killed it (the kernel reparents before it sends PDEATHSIG).
+  bool gone() const { return pid_ > 0 && getppid() != pid_; }
+  std::string why() const {
+    return "drench run (pid " + std::to_string(pid_) + "), which started this session, is gone";
+  }
+
+ private:
+  void run(const std::stop_token& stop) {
+    while (!stop.stop_requested() && !gone()) std::this_thread::sleep_for(std::chrono::milliseconds(20));
+    if (gone()) g_stop = 1;
+  }
+  int pid_;
+  std::jthread thread_;  // last: stopped and joined before pid_ goes
+};
 
 double seconds_since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
@@ -248,6 +274,7 @@ int run(const Options& o) {
   }
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  const ParentWatch parent(o.parent_pid);
 
   const tr::Deadlines d = deadlines(o, s);
   std::vector<std::string> names;
@@ -309,8 +336,8 @@ int run(const Options& o) {
     }
     link->finish(failure);
   } catch (const tr::TransportError& e) {
-    failure = e.what();
-    code = exit_code(e);
+    failure = parent.gone() ? parent.why() : e.what();
+    code = parent.gone() ? 3 : exit_code(e);
     if (link) link->finish(failure);
   } catch (const std::exception& e) {
     failure = std::string("internal error: ") + e.what();

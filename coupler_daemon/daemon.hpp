@@ -17,10 +17,12 @@ struct Options {
   bool verify = true;
   int join_timeout_ms = 0, window_timeout_ms = 0, heartbeat_ms = 0;  // 0 = the scene's runtime values
   bool quiet = false;
+  int parent_pid = 0;  // > 0: end the session (exit 3) once the parent is no longer this process (drench run)
 };
 
 // Exit codes: 0 done; 2 bad input (scene, options, a participant's data); 3 a peer died, stopped
-// answering or never joined; 4 interrupted (SIGINT / SIGTERM); 5 internal error.
+// answering or never joined, or the parent named by parent_pid is gone; 4 interrupted (SIGINT / SIGTERM);
+// 5 internal error.
 int run(const Options& o);
 
 }  // namespace drench::daemon

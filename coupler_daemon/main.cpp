@@ -23,6 +23,9 @@ int main(int argc, char** argv) {
   app.add_option("--window-timeout-ms", o.window_timeout_ms, "a window's answer deadline")->check(CLI::PositiveNumber);
   app.add_option("--heartbeat-ms", o.heartbeat_ms, "a peer silent this long is dead")->check(CLI::PositiveNumber);
   app.add_flag("--quiet", o.quiet, "print errors only");
+  app.add_option("--parent-pid", o.parent_pid,
+                 "end the session when this process (the parent: drench run) exits")
+      ->check(CLI::PositiveNumber);
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {

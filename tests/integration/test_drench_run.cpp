@@ -3,8 +3,10 @@
 // before anything starts; a child killed mid-run stops the whole run. Each test under a watchdog.
 #include <dirent.h>
 #include <gtest/gtest.h>
+#include <sys/prctl.h>
 
 #include <fstream>
+#include <map>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -249,7 +251,75 @@ TEST_P(DrenchRun, ctrl_c_stops_every_child_and_keeps_the_frames) {
   EXPECT_TRUE(fs::exists(d.dir / "out" / "frames" / "water_00001.vtk")) << run.log();
 }
 
-// --- faults: deep JSON -----------------------------------------------------------------------------
+// --- faults: a killed launcher, deep JSON -------------------------------------------------------------
+
+// Waits until the run in `out` reports more than `window` windows done.
+bool wait_for_progress(const fs::path& out, int window, std::chrono::seconds limit) {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  while (std::chrono::steady_clock::now() < deadline) {
+    std::ifstream in(out / "logs" / "progress.json");
+    const auto p = nlohmann::json::parse(in, nullptr, false);
+    if (!p.is_discarded() && p.value("window", 0) > window) return true;
+    std::this_thread::sleep_for(20ms);
+  }
+  return false;
+}
+
+class DrenchRunFault : public ::testing::TestWithParam<std::string> {};
+
+// SIGKILL of `drench run` left the coupler and the adapters running to the end of the scene. This process
+// becomes a subreaper, so the orphans come to it: it reaps each one and so knows when each ended.
+TEST_P(DrenchRunFault, sigkill_of_drench_run_ends_every_child_within_2s_and_removes_the_segments) {
+  Watchdog dog(90s, "drench run sigkill");
+  RunDir d("launcher_" + GetParam());
+  nlohmann::json j = small_scene();
+  j["time"]["end"] = 4.0;
+  const fs::path scene = d.scene(j), out = d.dir / "out";
+  ASSERT_EQ(prctl(PR_SET_CHILD_SUBREAPER, 1), 0);
+  Child run({kBin + "/drench", "run", scene.string(), "--transport", GetParam(), "--out", out.string()},
+            d.dir / "run.log");
+  ASSERT_TRUE(wait_for_progress(out, 5, 30s)) << run.log();
+  std::vector<pid_t> orphans = children_of(run.pid());
+  ASSERT_EQ(orphans.size(), 4u) << "drench-coupler and three adapters";
+  pid_t coupler = -1;
+  for (pid_t p : orphans)
+    if (command_of(p).find("drench-coupler") != std::string::npos) coupler = p;
+  const auto t_kill = std::chrono::steady_clock::now();
+  run.signal(SIGKILL);
+  ASSERT_TRUE(run.wait_for(2s).has_value());
+  std::map<pid_t, int> ended;  // pid -> exit code or 128 + signal
+  double last = 0;
+  while (ended.size() < orphans.size() && std::chrono::steady_clock::now() - t_kill < 3s) {
+    for (pid_t p : orphans) {
+      int st = 0;
+      if (!ended.count(p) && waitpid(p, &st, WNOHANG) == p) {
+        ended[p] = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
+        last = std::chrono::duration<double>(std::chrono::steady_clock::now() - t_kill).count();
+      }
+    }
+    std::this_thread::sleep_for(2ms);
+  }
+  for (pid_t p : orphans)
+    if (!ended.count(p)) {
+      ADD_FAILURE() << "pid " << p << " (" << command_of(p) << ") still runs 3 s after drench run was killed";
+      kill(p, SIGKILL);
+      waitpid(p, nullptr, 0);
+    }
+  prctl(PR_SET_CHILD_SUBREAPER, 0);
+  ASSERT_EQ(ended.size(), orphans.size());
+  std::printf("every child of drench run ended %.3f s after its SIGKILL (%s)\n", last, GetParam().c_str());
+  RecordProperty("seconds_to_last_child", std::to_string(last));
+  EXPECT_LT(last, 2.0);
+  // The coupler ends the session itself (it handles SIGTERM and watches its parent), naming the launcher.
+  EXPECT_EQ(ended[coupler], 3);
+  EXPECT_NE(
+      read_file(out / "logs" / "coupler.log").find("drench run (pid " + std::to_string(run.pid()) + ")"),
+      std::string::npos)
+      << read_file(out / "logs" / "coupler.log");
+  EXPECT_TRUE(drench_segments(run.pid()).empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(Transports, DrenchRunFault, ::testing::Values("shm"));
 
 // 100,000 nested brackets overflowed the stack of every process that read the scene (dump() in an error
 // message, a recursive copy). Refused while parsing, with exit 2 naming the file, by each of them.

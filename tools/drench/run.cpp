@@ -5,7 +5,7 @@
 
 #include <fcntl.h>
 #include <signal.h>
-#include <spawn.h>
+#include <sys/prctl.h>
 #include <sys/wait.h>
 #include <unistd.h>
 
@@ -53,25 +53,52 @@ struct Process {
   pid_t pid = -1;
   std::optional<int> status;  // exit code, or 128 + signal
 
+  // Children get their own process group, so a terminal's Ctrl-C reaches only drench run, which then
+  // stops them in order (daemon first, so that participants see a clean end of session). Each child also
+  // gets SIGTERM when drench run dies (PR_SET_PDEATHSIG): a killed launcher must not orphan its session.
+  // fork + exec rather than posix_spawn, which cannot set that; a CLOEXEC pipe brings exec's errno back.
   void start(const std::vector<std::string>& argv) {
-    posix_spawn_file_actions_t fa;
-    posix_spawn_file_actions_init(&fa);
-    posix_spawn_file_actions_addopen(&fa, 1, log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    posix_spawn_file_actions_adddup2(&fa, 1, 2);
-    posix_spawn_file_actions_addopen(&fa, 0, "/dev/null", O_RDONLY, 0);
-    // Children get their own process group, so a terminal's Ctrl-C reaches only drench run, which then
-    // stops them in order (daemon first, so that participants see a clean end of session).
-    posix_spawnattr_t attr;
-    posix_spawnattr_init(&attr);
-    posix_spawnattr_setflags(&attr, POSIX_SPAWN_SETPGROUP);
-    posix_spawnattr_setpgroup(&attr, 0);
     std::vector<char*> args;
     for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
-    const int rc = posix_spawn(&pid, args[0], &fa, &attr, args.data(), environ);
-    posix_spawn_file_actions_destroy(&fa);
-    posix_spawnattr_destroy(&attr);
-    if (rc != 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(rc));
+    int report[2];
+    if (pipe2(report, O_CLOEXEC) != 0)
+      throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(errno));
+    const pid_t launcher = getpid();
+    pid = fork();
+    if (pid == 0) exec_child(args.data(), launcher, report[1]);  // never returns
+    const int fork_errno = errno;
+    close(report[1]);
+    int child_errno = 0;
+    const ssize_t got = pid < 0 ? 0 : read(report[0], &child_errno, sizeof child_errno);
+    close(report[0]);
+    if (pid < 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(fork_errno));
+    if (got == sizeof child_errno) {
+      waitpid(pid, nullptr, 0);
+      pid = -1;
+      throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(child_errno));
+    }
+  }
+  // Between fork and exec: async-signal-safe calls only.
+  [[noreturn]] void exec_child(char* const* args, pid_t launcher, int report) const {
+    // drench run's own handler would swallow a SIGTERM that comes before exec: the default kills.
+    ::signal(SIGINT, SIG_DFL);
+    ::signal(SIGTERM, SIG_DFL);
+    setpgid(0, 0);
+    prctl(PR_SET_PDEATHSIG, SIGTERM);
+    if (getppid() != launcher) _exit(128 + SIGTERM);  // the launcher died before prctl took effect
+    const int in = open("/dev/null", O_RDONLY), out = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
+    if (in < 0 || out < 0 || dup2(in, 0) < 0 || dup2(out, 1) < 0 || dup2(out, 2) < 0) {
+      const int e = errno;
+      (void)!write(report, &e, sizeof e);
+      _exit(127);
+    }
+    if (in > 2) close(in);
+    if (out > 2) close(out);
+    execve(args[0], args, environ);
+    const int e = errno;
+    (void)!write(report, &e, sizeof e);
+    _exit(127);
   }
   bool poll() {
     if (status) return true;
@@ -262,9 +289,16 @@ int run_scene(const RunOptions& o) {
   for (const auto& k : o.overrides) sets.insert(sets.end(), {"--set", k});
   std::vector<Process> ps;
   ps.push_back({"drench-coupler", out / "logs" / "coupler.log", -1, std::nullopt});
-  std::vector<std::string> daemon = {(bin / "drench-coupler").string(), s.file.string(), "--uri", uri, "--summary",
-                                     (out / "logs" / "coupler_summary.json").string(), "--progress",
-                                     (out / "logs" / "progress.json").string()};
+  std::vector<std::string> daemon = {(bin / "drench-coupler").string(),
+                                     s.file.string(),
+                                     "--uri",
+                                     uri,
+                                     "--summary",
+                                     (out / "logs" / "coupler_summary.json").string(),
+                                     "--progress",
+                                     (out / "logs" / "progress.json").string(),
+                                     "--parent-pid",
+                                     std::to_string(getpid())};
   if (!o.verify) daemon.push_back("--no-verify");
   daemon.insert(daemon.end(), sets.begin(), sets.end());
   for (const auto& p : s.participants)

@@ -319,7 +319,7 @@ TEST_P(DrenchRunFault, sigkill_of_drench_run_ends_every_child_within_2s_and_remo
   EXPECT_TRUE(drench_segments(run.pid()).empty());
 }
 
-INSTANTIATE_TEST_SUITE_P(Transports, DrenchRunFault, ::testing::Values("shm"));
+INSTANTIATE_TEST_SUITE_P(Transports, DrenchRunFault, ::testing::Values("shm", "dds"));
 
 // 100,000 nested brackets overflowed the stack of every process that read the scene (dump() in an error
 // message, a recursive copy). Refused while parsing, with exit 2 naming the file, by each of them.

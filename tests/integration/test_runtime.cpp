@@ -594,6 +594,43 @@ TEST(FaultShm, random_bytes_in_the_control_segment_end_every_process_within_5s) 
   EXPECT_TRUE(leftover_segments(s.session()).empty());
 }
 
+// drench-coupler on DDS ran on to the join timeout or the last window after SIGTERM / SIGINT.
+TEST(FaultDds, sigterm_and_sigint_end_a_dds_coupler_within_half_a_second_with_exit_4) {
+  Watchdog dog(60s, "dds sigterm");
+  for (int sig : {SIGTERM, SIGINT}) {
+    Session s("dds", sig == SIGTERM ? "ddsterm" : "ddsint");
+    const auto peers = three_steady_peers();
+    const fs::path scene = s.scene(peers, 3000);
+    // While it waits for participants that never come, then in the middle of the windows.
+    auto waiting = s.daemon(scene);
+    std::this_thread::sleep_for(500ms);
+    auto t = std::chrono::steady_clock::now();
+    waiting->signal(sig);
+    auto rc = waiting->wait_for(2s);
+    ASSERT_TRUE(rc.has_value()) << waiting->log();
+    EXPECT_EQ(*rc, 4) << waiting->log();
+    EXPECT_LT(std::chrono::steady_clock::now() - t, 500ms) << "while joining, signal " << sig;
+    auto daemon = s.daemon(scene);
+    std::vector<std::unique_ptr<Child>> kids;
+    for (const Peer& p : peers) kids.push_back(s.participant(p));
+    ASSERT_TRUE(kids[0]->wait_for_log("window 5\n", 30s)) << kids[0]->log();
+    t = std::chrono::steady_clock::now();
+    daemon->signal(sig);
+    rc = daemon->wait_for(2s);
+    ASSERT_TRUE(rc.has_value()) << daemon->log();
+    const auto took = std::chrono::steady_clock::now() - t;
+    std::printf("dds coupler, signal %d mid-run: exit %d after %.3f s\n", sig, *rc,
+                std::chrono::duration<double>(took).count());
+    EXPECT_EQ(*rc, 4) << daemon->log();
+    EXPECT_LT(took, 500ms) << "mid-run, signal " << sig;
+    for (auto& k : kids) {
+      const auto r = k->wait_for(3s);
+      ASSERT_TRUE(r.has_value()) << k->log();
+      EXPECT_EQ(*r, 3) << k->log();
+    }
+  }
+}
+
 INSTANTIATE_TEST_SUITE_P(Transports, Runtime, ::testing::Values("shm", "dds"));
 INSTANTIATE_TEST_SUITE_P(Transports, Fault, ::testing::Values("shm", "dds"));
 

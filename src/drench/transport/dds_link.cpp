@@ -55,6 +55,7 @@ using std::chrono::milliseconds;
 constexpr const char* kCoupler = "drench-coupler";
 constexpr milliseconds kSlice{50};        // longest uninterrupted wait inside a blocking call
 constexpr milliseconds kFinishAck{2000};  // finish() waits this long for participants to receive it
+constexpr milliseconds kInterruptedAck{200};  // ... and this long when SIGINT / SIGTERM ended the session
 constexpr milliseconds kRedeclare{500};   // a participant repeats its declaration until answered
 
 static_assert(sizeof(drench_wire_Correction) == sizeof(WireCorrection));
@@ -161,8 +162,14 @@ class Domain {
   dds_entity_t pp_;
 };
 
-// Waits on `ws` until `deadline` or for one slice, whichever is first. Returns false once past deadline.
-bool wait_slice(dds_entity_t ws, Clock::time_point deadline) {
+bool cancelled(const Deadlines& d) {
+  return d.cancel && *d.cancel;
+}
+
+// Waits on `ws` until `deadline` or for one slice, whichever is first. Returns false once past deadline;
+// throws `aborted` once d.cancel is raised (SIGINT / SIGTERM end a DDS session within a slice).
+bool wait_slice(dds_entity_t ws, Clock::time_point deadline, const Deadlines& d) {
+  if (cancelled(d)) throw TransportError(Kind::aborted, {}, "interrupted (SIGINT / SIGTERM)");
   auto now = Clock::now();
   if (now >= deadline) return false;
   auto left = std::chrono::duration_cast<std::chrono::nanoseconds>(deadline - now);
@@ -310,7 +317,7 @@ class DdsParticipantLink final : public ParticipantLink {
       if (answered) break;
       if (gone)
         throw TransportError(Kind::peer_died, kCoupler, "drench-coupler died before answering " + name_);
-    } while (wait_slice(ws_, deadline));
+    } while (wait_slice(ws_, deadline, dom_.deadlines()));
     if (!answered)
       throw TransportError(Kind::timeout, kCoupler,
                            "drench-coupler did not answer " + name_ + "'s declaration within " +
@@ -329,7 +336,7 @@ class DdsParticipantLink final : public ParticipantLink {
       const bool gone = verdict_watch_.died();
       if (gone)
         throw TransportError(Kind::peer_died, kCoupler, "drench-coupler died while " + name_ + " joined");
-      if (!wait_slice(ws_, deadline))
+      if (!wait_slice(ws_, deadline, dom_.deadlines()))
         throw TransportError(
             Kind::timeout, kCoupler,
             "drench-coupler accepted " + name_ + " but did not connect within " + ms(dom_.deadlines().join));
@@ -366,7 +373,7 @@ class DdsParticipantLink final : public ParticipantLink {
       }
       if (done_) return std::nullopt;
       if (gone) throw TransportError(Kind::peer_died, kCoupler, "drench-coupler died (its DDS liveliness lapsed)");
-      if (!wait_slice(ws_, deadline))
+      if (!wait_slice(ws_, deadline, dom_.deadlines()))
         throw TransportError(Kind::timeout, kCoupler,
                              "drench-coupler announced no window within " + ms(dom_.deadlines().window) +
                                  " (" + name_ + " waiting after window " +
@@ -422,7 +429,7 @@ class DdsParticipantLink final : public ParticipantLink {
         throw TransportError(Kind::aborted, kCoupler, pending_->message);
       }
       if (gone) throw TransportError(Kind::peer_died, kCoupler, "drench-coupler died (its DDS liveliness lapsed)");
-      if (!wait_slice(ws_, deadline))
+      if (!wait_slice(ws_, deadline, dom_.deadlines()))
         throw TransportError(Kind::timeout, kCoupler,
                              "drench-coupler sent " + name_ + " no corrections for window " +
                                  std::to_string(window_.index) + " within " + ms(dom_.deadlines().window));
@@ -500,7 +507,7 @@ class DdsCouplerLink final : public CouplerLink {
     for (;;) {
       refuse_or_accept_declarations(expected);
       if (members_.size() == expected.size()) break;
-      if (!wait_slice(accept_ws_, deadline)) {
+      if (!wait_slice(accept_ws_, deadline, dom_.deadlines())) {
         std::string missing, joined;
         for (const auto& e : expected) {
           bool in = std::any_of(members_.begin(), members_.end(),
@@ -523,7 +530,7 @@ class DdsCouplerLink final : public CouplerLink {
           if (other.watch.died())
             throw TransportError(Kind::peer_died, other.member.declaration.name,
                                  "participant '" + other.member.declaration.name + "' died while the session was starting");
-        if (!wait_slice(m.ws, deadline))
+        if (!wait_slice(m.ws, deadline, dom_.deadlines()))
           throw TransportError(Kind::timeout, m.member.declaration.name,
                                m.member.declaration.name + " was accepted but did not connect within " +
                                    ms(dom_.deadlines().join));
@@ -580,7 +587,7 @@ class DdsCouplerLink final : public CouplerLink {
         m.state->reset();  // a stale window's
       }
       if (gone) throw TransportError(Kind::peer_died, name, "participant '" + name + "' died (its DDS liveliness lapsed)");
-      if (!wait_slice(m.ws, deadline))
+      if (!wait_slice(m.ws, deadline, dom_.deadlines()))
         throw TransportError(Kind::timeout, name,
                              "participant '" + name + "' did not answer within " + ms(dom_.deadlines().window) + " (state of window " + std::to_string(window_.index) + ")");
     }
@@ -609,7 +616,8 @@ class DdsCouplerLink final : public CouplerLink {
     for (auto& m : members_) dds_write(m.window_wr, &s);  // best effort: some may be gone already
     // So that the daemon may exit at once: the last corrections and the end reach every connected
     // participant first.
-    const auto until = Clock::now() + kFinishAck;
+    // Interrupted: a participant killed with us still looks matched until its lease ends; do not wait for it.
+    const auto until = Clock::now() + (cancelled(dom_.deadlines()) ? kInterruptedAck : kFinishAck);
     auto left = [&] {
       return std::max<int64_t>(
           0, std::chrono::duration_cast<std::chrono::nanoseconds>(until - Clock::now()).count());

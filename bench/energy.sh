@@ -5,7 +5,8 @@
 #   bench/energy.sh           run every case, then write the report
 #   bench/energy.sh report    only rewrite the report from the runs already in $EDIR
 # EDIR (default /tmp/energy) holds the run folders; RUN_TIMEOUT (default 300 s) stops a run that hangs
-# (exit 124 / 137 in the table); CASES (a grep -E pattern) selects rows by name.
+# (exit 124 / 137 in the table); CASES (a grep -E pattern) selects rows by name; APPEND=1 keeps the rows
+# already in $EDIR (rerunning only the selected ones) instead of starting a new table.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bin=build/bin/drench
@@ -34,11 +35,24 @@ matrix() {
     echo "jet_on_cloth areal0.1 dt$dt|examples/jet_on_cloth.json|participants.cloth.areal_density=0.1 time.dt=$dt"
   done
   echo "jet_on_cloth areal1.0 dt0.001|examples/jet_on_cloth.json|participants.cloth.areal_density=1.0"
+  # Implicit coupling windows (issue 13): the light drops with both accelerations, and the jet.
+  for acc in iqn-ils aitken; do
+    for a in 0.1 0.02; do
+      for dt in 0.001 0.005; do
+        echo "drop_on_cloth implicit $acc areal$a dt$dt|bench/energy/drop_on_cloth.json|coupling.scheme=implicit coupling.acceleration=$acc participants.cloth.areal_density=$a time.dt=$dt"
+      done
+    done
+  done
+  echo "jet_on_cloth implicit iqn-ils areal0.1 dt0.001|examples/jet_on_cloth.json|coupling.scheme=implicit"
 }
 
 if [ "$mode" != report ]; then
-  : > "$edir/runs.tsv"
-  echo "date=$(date -u '+%Y-%m-%d %H:%M:%S UTC') load=$(cut -d' ' -f1-3 /proc/loadavg)" > "$edir/meta.txt"
+  if [ "${APPEND:-0}" = 1 ] && [ -f "$edir/runs.tsv" ]; then
+    echo "; rows appended $(date -u '+%Y-%m-%d %H:%M:%S UTC') load=$(cut -d' ' -f1-3 /proc/loadavg)" >> "$edir/meta.txt"
+  else
+    : > "$edir/runs.tsv"
+    echo "date=$(date -u '+%Y-%m-%d %H:%M:%S UTC') load=$(cut -d' ' -f1-3 /proc/loadavg)" > "$edir/meta.txt"
+  fi
   while IFS='|' read -r name scene sets; do
     echo "$name" | grep -Eq "$cases" || continue
     dir="$edir/${name// /_}"
@@ -50,6 +64,8 @@ if [ "$mode" != report ]; then
     timeout -k 10 "$run_timeout" "$bin" "${args[@]}" > "$dir.stdout" 2>&1
     rc=$?
     t1=$(date +%s.%N)
+    grep -v -F "$(printf '%s\t' "$name")" "$edir/runs.tsv" > "$edir/runs.tsv.tmp" || true
+    mv "$edir/runs.tsv.tmp" "$edir/runs.tsv"
     printf '%s\t%s\t%s\t%s\t%s\n' "$name" "$scene" "$sets" "$rc" "$(python3 -c "print(f'{$t1-$t0:.1f}')")" >> "$edir/runs.tsv"
     echo "   rc=$rc" >&2
   done < <(matrix)
@@ -59,7 +75,7 @@ EDIR="$edir" CPU="$(lscpu | sed -n 's/^Model name: *//p' | head -1)" NPROC="$(np
 import json, os
 edir = os.environ["EDIR"]
 runs = [l.rstrip("\n").split("\t") for l in open(os.path.join(edir, "runs.tsv")) if l.strip()]
-meta = open(os.path.join(edir, "meta.txt")).read().strip()
+meta = " ".join(open(os.path.join(edir, "meta.txt")).read().split())
 def g(d, *path):
     for p in path:
         if not isinstance(d, dict) or p not in d or d[p] is None:

@@ -151,7 +151,7 @@ class WindowLoop {
       if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
           !why.empty())
         return why;
-      take_state(i, v);
+      take_state(i, v, implicit_->active() && implicit_->repeats(i));
       if (members_[i].declaration.role == tr::Role::fluid) particles += v.inv_mass.size();
       busy_ += seconds_since(t);
     }
@@ -170,9 +170,9 @@ class WindowLoop {
   // Returns why a repeated state is bad (empty: all good).
   std::string couple(long k, double& seconds) {
     seconds = 0;
+    couple_once(seconds);
+    if (!implicit_->active() || implicit_->next(result_)) return finish_passes();
     for (;;) {
-      couple_once(seconds);
-      if (!implicit_->active() || implicit_->next(result_)) break;
       for (size_t i = 0; i < n_; ++i) {
         if (!implicit_->repeats(i)) continue;
         wire_[i].clear();
@@ -187,9 +187,16 @@ class WindowLoop {
         if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
             !why.empty())
           return why;
-        take_state(i, v);
+        take_state(i, v, /*kinematic=*/true);
       }
+      couple_once(seconds);
+      if (implicit_->next(result_)) break;
     }
+    return finish_passes();
+  }
+
+  // The window's last pass is its result; the kinematic work of repeating bodies is theirs to book.
+  std::string finish_passes() {
     if (implicit_->active())
       result_.stats.kinematic_work -= implicit_->kinematic_work_of_repeating(result_, bodies_, dt_);
     return {};
@@ -236,13 +243,13 @@ class WindowLoop {
   const ImplicitIteration& implicit() const { return *implicit_; }
 
  private:
-  // Points bodies_[i] at member i's state; a body that repeats is coupled as kinematic (inverse mass 0).
-  void take_state(size_t i, const tr::StateView& v) {
+  // Points bodies_[i] at member i's state; kinematic: coupled with inverse mass 0 (a repeat's pass).
+  void take_state(size_t i, const tr::StateView& v, bool kinematic = false) {
     const size_t points = v.inv_mass.size();
     bodies_[i].x0 = {reinterpret_cast<const Vec3*>(v.x0.data()), points};
     bodies_[i].x1 = {reinterpret_cast<const Vec3*>(v.x1.data()), points};
     bodies_[i].inv_mass = v.inv_mass;
-    if (implicit_->active() && implicit_->repeats(i)) {
+    if (kinematic) {
       zero_w_[i].assign(points, 0.0);
       bodies_[i].inv_mass = zero_w_[i];
     }

@@ -5,6 +5,11 @@ find_package(Threads REQUIRED)
 add_executable(drench-test-participant scripted_participant.cpp)
 target_link_libraries(drench-test-participant PRIVATE drench_transport drench_core)
 file(GLOB DRENCH_INTEGRATION_TESTS CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/test_*.cpp)
+# gtest_discover_tests splits a LABELS list ("integration;fault" becomes a label and a property named
+# "fault"), so the Fault tests get their labels from a file ctest reads after the discovered ones: each
+# discovery leaves its test names in the variable named by TEST_LIST.
+set(DRENCH_FAULT_LABELS ${CMAKE_CURRENT_BINARY_DIR}/fault_labels.cmake)
+file(WRITE ${DRENCH_FAULT_LABELS} "")
 foreach(src ${DRENCH_INTEGRATION_TESTS})
   get_filename_component(name ${src} NAME_WE)
   add_executable(${name} ${src})
@@ -15,8 +20,11 @@ foreach(src ${DRENCH_INTEGRATION_TESTS})
   add_dependencies(${name} drench-test-participant drench-coupler drench-solverdummy-cpp drench-solverdummy-c)
   # Fault tests are named Fault*/...; everything else here is `integration`.
   gtest_discover_tests(${name} TEST_FILTER "-*Fault*" TEST_LIST ${name}_integration PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)
-  gtest_discover_tests(${name} TEST_FILTER "*Fault*" TEST_LIST ${name}_fault PROPERTIES LABELS "integration;fault" DISCOVERY_TIMEOUT 60)
+  gtest_discover_tests(${name} TEST_FILTER "*Fault*" TEST_LIST ${name}_fault PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)
+  file(APPEND ${DRENCH_FAULT_LABELS}
+       "if(${name}_fault)\n  set_tests_properties(\${${name}_fault} PROPERTIES LABELS \"integration;fault\")\nendif()\n")
 endforeach()
+set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${DRENCH_FAULT_LABELS})
 
 # Every DDS test again, inside a network namespace that has only the loopback interface.
 add_test(NAME dds_tests_in_a_loopback_only_network_namespace

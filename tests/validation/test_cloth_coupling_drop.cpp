@@ -8,6 +8,9 @@
 // examples/jet_on_cloth.json onto the light cloth. Each run under a watchdog.
 #include <gtest/gtest.h>
 
+#include <algorithm>
+#include <vector>
+
 #include "drench_run.hpp"
 
 namespace drench::test {
@@ -53,13 +56,15 @@ TEST(ClothCouplingDrop, light_cloths_under_a_heavy_drop_stay_cloth_at_both_steps
 }
 
 // Implicit coupling windows (coupling.scheme "implicit"): the daemon repeats each window with contact,
-// the cloth coupled as kinematic and redoing its step with the impulses the water put on it (Aitken-relaxed
-// node by node), up to 20 passes. The window's end is the cloth's last motion and the water stopped against
-// exactly that motion: no leak and no energy entering whether or not the impulses converged, and the light
-// cloth gets the impulses' momentum itself. What is NOT reached (README, issue 13's note): the impulses do
-// not converge to the tolerance in windows of heavy contact (measured here: 49 of 160 windows repeated, all
-// 49 at the cap, final residuals 3-98 %, mean ~25 %); contacts that open and close between passes make the
-// map non-smooth. Measured: speed ratio 1.00, stretch 1.23, energy excess 0.
+// the cloth coupled as kinematic and redoing its step with the impulses the water put on it (IQN-ILS over
+// the passes), up to 20 passes. The window's end is the cloth's last motion and the water stopped against
+// exactly that motion: no leak whether or not the impulses converged, and the light cloth gets the
+// impulses' momentum itself. Measured here (the first 0.16 s): 49 of 160 windows repeated, 27 of them to the
+// tolerance in 11-20 passes, the first impact windows not (residual up to 16: the map is flat where the
+// cloth has left the water), median final residual 0.1 %; speed ratio 1.00, stretch 1.23, energy excess 0,
+// momentum deficit 0.012 (the pinned corners). What is NOT
+// reached (README, issue 13's note): convergence once the water lies on the cloth (the whole 0.25 s: 100 of
+// 250 windows at the cap), and energy where it fails (0.02 kg/m²: excess 46 %).
 TEST(ClothCouplingDrop, implicit_windows_give_the_light_cloth_the_momentum) {
   Watchdog dog(240s, "drop onto a light cloth, implicit scheme");
   const RunResult r = drop("implicit", {"coupling.scheme=implicit", "time.end=0.16"});
@@ -68,18 +73,20 @@ TEST(ClothCouplingDrop, implicit_windows_give_the_light_cloth_the_momentum) {
   const auto& it = r.summary["coupling"]["implicit"];
   EXPECT_EQ(it["scheme"], "implicit");
   EXPECT_GT(r.summary["solvers"]["cloth"]["repeats"].get<long>(), 100) << "windows with contact are repeated";
-  // The relaxed repeats reduce the residual |J_out - J_in| / |J_out| from 1 (the first pass, J_in = 0) to
-  // a fraction; with impulses that never reached the cloth, J_out would not move and the secant would
-  // "converge" in 3 passes.
-  double residual = 0;
-  long repeated = 0;
+  // The repeats reduce the residual |J_out - J_in| / |J_out| from 1 (the first pass, J_in = 0) to the
+  // tolerance in most windows with contact; with impulses that never reached the cloth, J_out would not
+  // move and the iteration would "converge" in 3 passes.
+  std::vector<double> residuals;
+  long converged = 0;
   for (size_t k = 0; k < it["iterations"].size(); ++k)
     if (it["iterations"][k].get<int>() > 1) {
-      residual += it["residuals"][k].get<double>();
-      ++repeated;
+      residuals.push_back(it["residuals"][k].get<double>());
+      converged += it["iterations"][k].get<int>() > 5 && residuals.back() <= 1e-3;
     }
-  ASSERT_GT(repeated, 20);
-  EXPECT_LT(residual / double(repeated), 0.5);
+  ASSERT_GT(residuals.size(), 20u);
+  std::sort(residuals.begin(), residuals.end());
+  EXPECT_LT(residuals[residuals.size() / 2], 2e-3) << "the median window's final residual";
+  EXPECT_GT(2 * converged, static_cast<long>(residuals.size()) - 4);
   EXPECT_GT(it["iterations_mean"].get<double>(), 3.0);
   // The cloth takes J through its own implicit step; what its free nodes do not gain went into the
   // pinned corners (the explicit scheme's published masses keep 93-95 % from it, see above).

@@ -336,6 +336,9 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     p.spring_cap = c.number("spring_cap", p.spring_cap, true);
     SchemeSpec& k = s.scheme;
     k.implicit = c.string("scheme", "explicit", {"explicit", "implicit"}) == "implicit";
+    k.acceleration = c.string("acceleration", "iqn-ils", {"iqn-ils", "aitken"}) == "aitken"
+                         ? SchemeSpec::Acceleration::aitken
+                         : SchemeSpec::Acceleration::iqn_ils;
     k.max_iterations = c.integer("max_iterations", k.max_iterations, 1);
     k.tolerance = c.number("tolerance", k.tolerance, true);
     k.relaxation = c.number("relaxation", k.relaxation, true);

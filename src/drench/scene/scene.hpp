@@ -89,10 +89,12 @@ struct RuntimeSpec {
 // participants that can repeat one (a cloth): the coupler treats them as kinematic, each repeat gives them
 // the impulses it found (Aitken-relaxed) until those change by at most `tolerance` of their size.
 struct SchemeSpec {
+  enum class Acceleration { iqn_ils, aitken };
   bool implicit = false;
+  Acceleration acceleration = Acceleration::iqn_ils;  // coupling.acceleration: "iqn-ils" | "aitken"
   int max_iterations = 20;  // passes per window, the first included
   double tolerance = 1e-3;  // |J_out - J_in| <= tolerance |J_out| over the repeating participants
-  double relaxation = 0.05; // the first repeat's Aitken factor
+  double relaxation = 0.05; // the factor of a repeat without enough history (Aitken's first)
 };
 
 struct Scene {

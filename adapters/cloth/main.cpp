@@ -2,6 +2,11 @@
 // steps to the candidate x1, then the coupler's corrections applied in place.
 #include <drench/participant.hpp>
 
+#include <chrono>
+#include <cstring>
+#include <span>
+#include <vector>
+
 #include "adapter_support.hpp"
 #include "drench/energy/ledger.hpp"
 #include "drench/scene/mesh_source.hpp"
@@ -12,7 +17,8 @@ namespace {
 // What the published contact masses are against the node masses, and the momentum of the coupler's
 // impulses that the cloth did not take, per window: |Σ J - Σ m Δv| / Σ |J| with J = m_published Δv the
 // impulses the coupler applied with the published masses and Δv the change of each node's velocity from
-// its candidate (0 for "lumped" and "implicit" up to the CG tolerance and damping).
+// its candidate (0 for "lumped"; in a repeated window J is what the cloth took through its implicit step,
+// and the deficit what went into its pins).
 class ResponseFigures {
  public:
   explicit ResponseFigures(size_t n) : v_candidate_(n), published_(n) {}
@@ -31,8 +37,8 @@ class ResponseFigures {
   }
 
   // After the corrections: the coupler's impulse on node i is published_i times the velocity change it
-  // asked for, which equals the node's change where it was applied as a velocity; with "implicit" the
-  // cloth's own change differs and `applied` holds the impulses.
+  // asked for, which equals the node's change where it was applied as a velocity; in a repeated window
+  // the cloth's own change differs and `applied` holds the impulses.
   void after(const drench::cloth::Solver& cloth, std::span<const Eigen::Vector3d> applied = {}) {
     Eigen::Vector3d deficit = Eigen::Vector3d::Zero();
     double impulses = 0;
@@ -60,6 +66,49 @@ class ResponseFigures {
   double ratio_max_ = 1, ratio_sum_ = 0;
   long ratio_samples_ = 0;
   double deficit_max_ = 0, deficit_sum_ = 0, impulse_sum_ = 0;
+};
+
+// Implicit coupling: what a repeat of the window restores (the window's start and the step's candidate x1,
+// v1 with the masses published for it), and the repeat itself: the daemon's impulses taken through the
+// step's implicit system (Solver::respond: with one step per window exactly the step that had them as
+// external impulses).
+class Checkpoint {
+ public:
+  explicit Checkpoint(size_t n) : x_start_(n), x_(n), v_(n), inv_(n), impulse_(n) {}
+
+  void save_start(const drench::cloth::Solver& cloth) { copy(cloth.positions(), x_start_); }
+  void save_candidate(const drench::cloth::Solver& cloth, std::span<const double> inv) {
+    copy(cloth.positions(), x_);
+    copy(cloth.velocities(), v_);
+    std::copy(inv.begin(), inv.end(), inv_.begin());
+  }
+  // The impulse records of the last advance (read before state() lets them go).
+  void take_impulses(std::span<const drench::CorrectionRecord> records) {
+    std::fill(impulse_.begin(), impulse_.end(), Eigen::Vector3d::Zero());
+    for (const drench::CorrectionRecord& c : records)
+      if (c.kind == drench::CorrectionKind::impulse && c.index < impulse_.size())
+        impulse_[c.index] = Eigen::Vector3d(c.value[0], c.value[1], c.value[2]);
+  }
+  // Restores the candidate, responds to the impulses and writes the repeat's state; its time to seconds.
+  void repeat(drench::cloth::Solver& cloth, const drench::State& s, double dt, double& seconds) const {
+    copy(x_, cloth.positions());
+    copy(v_, cloth.velocities());
+    const auto t0 = std::chrono::steady_clock::now();
+    cloth.respond(impulse_, dt);
+    seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+    std::memcpy(s.x0.data(), x_start_.data(), x_start_.size() * sizeof(Eigen::Vector3d));
+    std::memcpy(s.x1.data(), cloth.positions().data(), x_start_.size() * sizeof(Eigen::Vector3d));
+    std::copy(inv_.begin(), inv_.end(), s.inv_mass.begin());
+  }
+  std::span<const Eigen::Vector3d> impulses() const { return impulse_; }
+
+ private:
+  static void copy(std::span<const Eigen::Vector3d> from, std::span<Eigen::Vector3d> to) {
+    std::copy(from.begin(), from.end(), to.begin());
+  }
+  std::vector<Eigen::Vector3d> x_start_, x_, v_;
+  std::vector<double> inv_;
+  std::vector<Eigen::Vector3d> impulse_;
 };
 
 }  // namespace
@@ -125,23 +174,14 @@ int main(int argc, char** argv) {
                                      : response == "diagonal" ? ContactMass::diagonal
                                                               : ContactMass::one_ring;
     ResponseFigures figures(n);
-    // Implicit coupling: a repeat of the window restores the checkpoint, the step's candidate (x1, v1),
-    // and takes the daemon's impulses through the step's implicit system (Solver::respond: with one step
-    // per window exactly the step that had them as external impulses).
-    std::vector<Eigen::Vector3d> x_start(n), x_candidate(n), v_candidate(n), impulse(n);
-    std::vector<double> inv_published(n);
+    Checkpoint checkpoint(n);
     long repeats = 0;
     drench::cloth::WindowReport r;  // of the window's first pass
     while (auto w = p.next_window()) {
-      if (w->reads_checkpoint()) {  // the impulses of the repeat, before state() lets them go
-        std::fill(impulse.begin(), impulse.end(), Eigen::Vector3d::Zero());
-        for (const drench::CorrectionRecord& c : p.last_corrections())
-          if (c.kind == drench::CorrectionKind::impulse && c.index < n)
-            impulse[c.index] = Eigen::Vector3d(c.value[0], c.value[1], c.value[2]);
-      }
+      if (w->reads_checkpoint()) checkpoint.take_impulses(p.last_corrections());
       drench::State s = p.state(n);
       if (w->writes_checkpoint()) {
-        std::copy(cloth.positions().begin(), cloth.positions().end(), x_start.begin());
+        checkpoint.save_start(cloth);
         r = drench::adapter::publish_window(s, cloth.positions(), solver_seconds, [&] {
           auto report = cloth.advance(w->dt, spec.substeps);
           // Node masses may change (wetting); the stiffness is the candidate step's.
@@ -149,25 +189,15 @@ int main(int argc, char** argv) {
           std::copy(inv.begin(), inv.end(), s.inv_mass.begin());
           return report;
         });
-        std::copy(s.inv_mass.begin(), s.inv_mass.end(), inv_published.begin());
-        std::copy(cloth.positions().begin(), cloth.positions().end(), x_candidate.begin());
-        std::copy(cloth.velocities().begin(), cloth.velocities().end(), v_candidate.begin());
+        checkpoint.save_candidate(cloth, s.inv_mass);
         figures.before(cloth, s.inv_mass);
       } else {
         ++repeats;
-        std::copy(x_candidate.begin(), x_candidate.end(), cloth.positions().begin());
-        std::copy(v_candidate.begin(), v_candidate.end(), cloth.velocities().begin());
-        const auto t0 = std::chrono::steady_clock::now();
-        cloth.respond(impulse, w->dt);
-        solver_seconds += std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
-        std::memcpy(s.x0.data(), x_start.data(), n * sizeof(Eigen::Vector3d));
-        std::memcpy(s.x1.data(), cloth.positions().data(), n * sizeof(Eigen::Vector3d));
-        std::copy(inv_published.begin(), inv_published.end(), s.inv_mass.begin());
+        checkpoint.repeat(cloth, s, w->dt, solver_seconds);
       }
       p.advance({cloth.positions().data()->data(), 3 * n}, {cloth.velocities().data()->data(), 3 * n});
       if (!p.window_complete()) continue;
-      figures.after(cloth, w->reads_checkpoint() ? std::span<const Eigen::Vector3d>(impulse)
-                                                 : std::span<const Eigen::Vector3d>{});
+      figures.after(cloth, w->reads_checkpoint() ? checkpoint.impulses() : std::span<const Eigen::Vector3d>{});
       for (const drench::MassChange& c : p.mass_changes()) {
         const int i = static_cast<int>(c.index);
         const double dm = c.mass - cloth.node_masses()[i];

@@ -8,6 +8,19 @@ set(CMAKE_RUNTIME_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/bin)
 set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
+# Install layout (cmake --install BUILD --prefix P): P/bin, P/lib (libdrench.so, cmake/drench, pkgconfig),
+# P/include/drench, P/share/drench (the loopback DDS configuration and examples/). Installed binaries find
+# libdrench.so and the data relative to their own location, so a prefix can be moved as a whole. The build
+# tree has the same shape: build/bin next to build/share/drench.
+include(GNUInstallDirs)
+set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
+file(RELATIVE_PATH DRENCH_DATA_DIR_FROM_BIN /p/${CMAKE_INSTALL_BINDIR} /p/${CMAKE_INSTALL_DATADIR}/drench)
+configure_file(examples/cyclonedds-loopback.xml
+               ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/${DRENCH_DATA_DIR_FROM_BIN}/cyclonedds-loopback.xml COPYONLY)
+install(FILES examples/cyclonedds-loopback.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/drench COMPONENT runtime)
+install(DIRECTORY examples/ DESTINATION ${CMAKE_INSTALL_DATADIR}/drench/examples COMPONENT runtime
+        PATTERN CMakeLists.txt EXCLUDE)
+
 option(DRENCH_WERROR "Treat warnings as errors" OFF)
 option(DRENCH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)
 

@@ -3,9 +3,11 @@
 #include <iostream>
 
 #include "daemon.hpp"
+#include "drench/version.h"
 
 int main(int argc, char** argv) {
   CLI::App app{"drench-coupler: runs the coupling of one session in its own process"};
+  app.set_version_flag("--version", "drench-coupler " DRENCH_VERSION_STRING);
   drench::daemon::Options o;
   std::string scene, summary, transport = "shm", session;
   int domain = 0;

@@ -5,10 +5,16 @@
  * nothing to restore and publishes the same state. (The C++ dummy, a fluid, shows the one-pass path.) */
 #include <drench/drench.h>
 #include <stdio.h>
+#include <string.h>
 
 int main(int argc, char** argv) {
   const char* name = argc > 1 ? argv[1] : "plate";
   const char* uri = argc > 2 ? argv[2] : NULL;
+  if (strcmp(name, "--version") == 0) {
+    printf("drench-solverdummy-c, built with drench " DRENCH_VERSION_STRING ", running libdrench %s\n",
+           drench_version());
+    return 0;
+  }
   const double corners[4][3] = {{-0.1, 0, -0.1}, {0.1, 0, -0.1}, {0.1, 0, 0.1}, {-0.1, 0, 0.1}};
   const int32_t triangles[6] = {0, 2, 1, 0, 3, 2};
   const double inv_mass[4] = {0, 0, 0, 0};

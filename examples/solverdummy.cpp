@@ -1,11 +1,19 @@
 // drench-solverdummy-cpp NAME [URI]: the smallest fluid participant. 100 particles fall under gravity;
 // drench-coupler keeps them from passing through whatever mesh the scene puts below.
+// Builds as C++17 or later (see README.md, "Install and use from your own project").
+#include <algorithm>
 #include <drench/participant.hpp>
 #include <iostream>
+#include <string>
 #include <vector>
 
 int main(int argc, char** argv) {
   const std::string name = argc > 1 ? argv[1] : "water", uri = argc > 2 ? argv[2] : "";
+  if (name == "--version") {
+    std::cout << "drench-solverdummy-cpp, built with drench " DRENCH_VERSION_STRING ", running libdrench "
+              << drench::version() << "\n";
+    return 0;
+  }
   const size_t n = 100;
   std::vector<double> x, v(3 * n, 0.0), inv_mass(n, 1.0 / 0.001);  // 1 g particles
   for (size_t i = 0; i < n; ++i) x.insert(x.end(), {0.01 * (i % 10) - 0.045, 0.02, 0.01 * (i / 10) - 0.045});

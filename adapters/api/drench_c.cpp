@@ -135,4 +135,6 @@ void drench_finalize(drench_participant* p) {
 
 const char* drench_last_error(void) { return last_error.c_str(); }
 
+const char* drench_version(void) { return DRENCH_VERSION_STRING; }
+
 }  // extern "C"

@@ -4,6 +4,7 @@
 #include <cstddef>
 #include <cstdlib>
 #include <cstring>
+#include <span>
 #include <vector>
 
 #include "drench/transport/link.hpp"
@@ -70,8 +71,8 @@ Participant::~Participant() {
   }
 }
 
-void Participant::declare(Role role, size_t points, std::span<const double> inv_mass,
-                          std::span<const std::array<int32_t, 3>> triangles, bool repeats) {
+void Participant::declare(Role role, size_t points, span<const double> inv_mass,
+                          span<const std::array<int32_t, 3>> triangles, bool repeats) {
   Impl& m = *impl_;
   if (m.declared) throw Error("participant '" + m.name + "': declare() called twice", {});
   if (inv_mass.size() != points)
@@ -123,7 +124,7 @@ State Participant::state(size_t n) {
 
 size_t Participant::state_size() const { return impl_->n; }
 
-std::span<const CorrectionRecord> Participant::advance() {
+span<const CorrectionRecord> Participant::advance() {
   Impl& m = *impl_;
   if (!m.has_state) throw Error("participant '" + m.name + "': advance() before state() in window " + std::to_string(m.window.index), {});
   m.has_state = false;
@@ -192,7 +193,7 @@ std::span<const CorrectionRecord> Participant::advance() {
   return got;
 }
 
-size_t Participant::advance(std::span<double> x, std::span<double> v) {
+size_t Participant::advance(span<double> x, span<double> v) {
   Impl& m = *impl_;
   const size_t n = m.n;
   if (x.size() < 3 * n || v.size() < 3 * n)
@@ -212,9 +213,11 @@ size_t Participant::advance(std::span<double> x, std::span<double> v) {
 }
 
 bool Participant::window_complete() const { return impl_->repeat == 0; }
-std::span<const CorrectionRecord> Participant::last_corrections() const { return impl_->last; }
-std::span<const MassChange> Participant::mass_changes() const { return impl_->mass_changes; }
-std::span<const Emission> Participant::emitted() const { return impl_->emitted; }
+span<const CorrectionRecord> Participant::last_corrections() const { return impl_->last; }
+span<const MassChange> Participant::mass_changes() const { return impl_->mass_changes; }
+span<const Emission> Participant::emitted() const { return impl_->emitted; }
+
+const char* version() { return DRENCH_VERSION_STRING; }
 
 void Participant::finalize() {
   Impl& m = *impl_;

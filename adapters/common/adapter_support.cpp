@@ -1,5 +1,6 @@
 #include "adapter_support.hpp"
 
+#include <drench/drench.h>
 #include <drench/participant.hpp>
 #include <fstream>
 #include <iostream>
@@ -9,6 +10,8 @@ namespace drench::adapter {
 int run_adapter(int argc, char** argv, const std::string& solver, const std::function<void(Context&)>& body) {
   const std::string program = "drench-" + solver;
   CLI::App app{program + ": a reference adapter (joins a drench session as one participant)"};
+  // The version it was built with, and the library's it runs with (they differ only in a broken install).
+  app.set_version_flag("--version", program + " " DRENCH_VERSION_STRING " (libdrench " + drench_version() + ")");
   std::string scene_file, participant, uri, out;
   std::vector<std::string> overrides;
   app.add_option("scene", scene_file, "scene file (JSON)")->required()->check(CLI::ExistingFile);

@@ -16,7 +16,8 @@ foreach(src ${DRENCH_INTEGRATION_TESTS})
   target_link_libraries(${name} PRIVATE drench_transport drench_core GTest::gtest_main Threads::Threads)
   target_compile_definitions(${name} PRIVATE
     DRENCH_BIN_DIR="${CMAKE_BINARY_DIR}/bin"
-    DRENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}")
+    DRENCH_SOURCE_DIR="${PROJECT_SOURCE_DIR}"
+    DRENCH_DDS_LOOPBACK_CONFIG="${PROJECT_SOURCE_DIR}/examples/cyclonedds-loopback.xml")
   add_dependencies(${name} drench-test-participant drench-coupler drench-solverdummy-cpp drench-solverdummy-c)
   # Fault tests are named Fault*/...; everything else here is `integration`.
   gtest_discover_tests(${name} TEST_FILTER "-*Fault*" TEST_LIST ${name}_integration PROPERTIES LABELS integration DISCOVERY_TIMEOUT 60)
@@ -25,6 +26,26 @@ foreach(src ${DRENCH_INTEGRATION_TESTS})
        "if(${name}_fault)\n  set_tests_properties(\${${name}_fault} PROPERTIES LABELS \"integration;fault\")\nendif()\n")
 endforeach()
 set_property(DIRECTORY APPEND PROPERTY TEST_INCLUDE_FILES ${DRENCH_FAULT_LABELS})
+
+# The installed package (test_install.cpp): cmake --install into a temporary prefix, out-of-tree consumers
+# built with this build's tools, and the symbols libdrench.so exports.
+find_program(DRENCH_PKG_CONFIG_EXECUTABLE pkg-config)
+if(NOT DRENCH_PKG_CONFIG_EXECUTABLE)
+  set(DRENCH_PKG_CONFIG_EXECUTABLE "")
+endif()
+target_link_libraries(test_install PRIVATE drench_version)
+target_compile_definitions(test_install PRIVATE
+  DRENCH_BUILD_DIR="${CMAKE_BINARY_DIR}"
+  DRENCH_CMAKE="${CMAKE_COMMAND}"
+  DRENCH_CMAKE_GENERATOR="${CMAKE_GENERATOR}"
+  DRENCH_MAKE_PROGRAM="${CMAKE_MAKE_PROGRAM}"
+  DRENCH_C_COMPILER="${CMAKE_C_COMPILER}"
+  DRENCH_CXX_COMPILER="${CMAKE_CXX_COMPILER}"
+  DRENCH_PKG_CONFIG="${DRENCH_PKG_CONFIG_EXECUTABLE}"
+  DRENCH_NM="${CMAKE_NM}"
+  DRENCH_LIBRARY="$<TARGET_FILE:drench_participant>")
+# cmake --install needs everything it installs built.
+add_dependencies(test_install drench drench-coupler drench-sph drench-cloth drench-mesh drench_participant)
 
 # Every DDS test again, inside a network namespace that has only the loopback interface.
 add_test(NAME dds_tests_in_a_loopback_only_network_namespace

@@ -3,11 +3,13 @@
 #include <iostream>
 
 #include "commands.hpp"
+#include "drench/version.h"
 #include "render.hpp"
 #include "run.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"drench: leak-free coupling of particle fluids and cloth"};
+  app.set_version_flag("--version", "drench " DRENCH_VERSION_STRING);
   app.require_subcommand(1);
 
   std::vector<std::string> ccd_files;

@@ -13,6 +13,8 @@
 #include <cmath>
 #include <csignal>
 #include <cstdio>
+#include <cstdlib>
+#include <filesystem>
 #include <fstream>
 #include <iostream>
 #include <optional>
@@ -44,6 +46,12 @@ fs::path own_bin_dir() {
   std::error_code ec;
   const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
   return ec ? fs::path(".") : exe.parent_path();
+}
+
+// The loopback-only Cyclone DDS configuration, next to the binaries: build/share/drench in the build tree,
+// PREFIX/share/drench when installed.
+fs::path loopback_dds_config() {
+  return (own_bin_dir() / DRENCH_DATA_DIR_FROM_BIN / "cyclonedds-loopback.xml").lexically_normal();
 }
 
 // One child process with its output in a log file.
@@ -274,7 +282,17 @@ int run_scene(const RunOptions& o) {
   for (char c : s.name) session += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
   session = session.substr(0, 32) + "-" + std::to_string(getpid());
   const std::string uri = o.transport == "dds" ? "dds://0/" + session : "shm://" + session;
-  if (o.transport == "dds") setenv("CYCLONEDDS_URI", "file://" DRENCH_DDS_LOOPBACK_CONFIG, 0);
+  if (o.transport == "dds" && !std::getenv("CYCLONEDDS_URI")) {
+    // DDS must never reach beyond loopback unless the user configured it so.
+    const fs::path config = loopback_dds_config();
+    if (!fs::exists(config, ec)) {
+      std::cerr
+          << "drench run: the loopback DDS configuration " << config
+          << " is missing (a broken installation?); set CYCLONEDDS_URI to a Cyclone DDS configuration\n";
+      return 5;
+    }
+    setenv("CYCLONEDDS_URI", ("file://" + config.string()).c_str(), 1);
+  }
   // Several OpenMP processes share the cores and take turns: threads that spin while they wait (libgomp's
   // default) steal the cores from the process that works. Measured 30-50x slower solvers without this.
   setenv("OMP_WAIT_POLICY", "passive", 0);

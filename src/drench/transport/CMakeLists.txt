@@ -9,6 +9,3 @@ if(EXISTS ${PROJECT_SOURCE_DIR}/idl/drench.idl)
   idlc_generate(TARGET drench_idl FILES ${PROJECT_SOURCE_DIR}/idl/drench.idl)
   target_link_libraries(drench_transport PRIVATE drench_idl CycloneDDS::ddsc)
 endif()
-# The loopback-only Cyclone DDS configuration every test and example uses.
-target_compile_definitions(drench_transport PUBLIC
-  DRENCH_DDS_LOOPBACK_CONFIG="${PROJECT_SOURCE_DIR}/examples/cyclonedds-loopback.xml")

@@ -5,6 +5,9 @@
 #define DRENCH_DRENCH_H
 #include <stdint.h>
 
+#include "drench/export.h"
+#include "drench/version.h"
+
 #ifdef __cplusplus
 extern "C" {
 #endif
@@ -47,27 +50,30 @@ typedef struct {
 } drench_correction;
 
 /* uri: "shm://SESSION" or "dds://DOMAIN/SESSION"; NULL or "" = $DRENCH_TRANSPORT. NULL on failure. */
-drench_participant* drench_connect(const char* name, const char* uri);
+DRENCH_API drench_participant* drench_connect(const char* name, const char* uri);
 /* triangles: n_triangles x 3 vertex indices (NULL for a fluid); inv_mass: points values. */
-int drench_declare(drench_participant* p, int role, uint64_t points, const double* inv_mass,
-                   const int32_t* triangles, uint64_t n_triangles);
+DRENCH_API int drench_declare(drench_participant* p, int role, uint64_t points, const double* inv_mass,
+                              const int32_t* triangles, uint64_t n_triangles);
 /* The same, for a solver that can redo a window from its start (repeats != 0; see drench_window). */
-int drench_declare_repeating(drench_participant* p, int role, uint64_t points, const double* inv_mass,
-                             const int32_t* triangles, uint64_t n_triangles, int repeats);
-uint64_t drench_windows(const drench_participant* p);
-double drench_dt(const drench_participant* p);
+DRENCH_API int drench_declare_repeating(drench_participant* p, int role, uint64_t points, const double* inv_mass,
+                                        const int32_t* triangles, uint64_t n_triangles, int repeats);
+DRENCH_API uint64_t drench_windows(const drench_participant* p);
+DRENCH_API double drench_dt(const drench_participant* p);
 /* DRENCH_OK and *w filled, or DRENCH_FINISHED, or an error. */
-int drench_next_window(drench_participant* p, drench_window* w);
+DRENCH_API int drench_next_window(drench_participant* p, drench_window* w);
 /* Buffers for this window's n points: x0 and x1 are n x 3 doubles, inv_mass n doubles. */
-int drench_state(drench_participant* p, uint64_t n, double** x0, double** x1, double** inv_mass);
+DRENCH_API int drench_state(drench_participant* p, uint64_t n, double** x0, double** x1, double** inv_mass);
 /* Publishes the state and waits for the corrections (valid until the next window). */
-int drench_advance(drench_participant* p, const drench_correction** c, uint64_t* count);
+DRENCH_API int drench_advance(drench_participant* p, const drench_correction** c, uint64_t* count);
 /* The same, then x[i] = x0[i] + dt v'[i] and v[i] = v'[i] for each velocity record (n x 3 arrays);
  * *touched = their number. Mass records are left to the caller (drench_advance's list has them). */
-int drench_advance_apply(drench_participant* p, double* x, double* v, uint64_t* touched);
+DRENCH_API int drench_advance_apply(drench_participant* p, double* x, double* v, uint64_t* touched);
 /* Leaves the session and frees p. */
-void drench_finalize(drench_participant* p);
-const char* drench_last_error(void);
+DRENCH_API void drench_finalize(drench_participant* p);
+DRENCH_API const char* drench_last_error(void);
+/* The version of the library the program runs with, "MAJOR.MINOR.PATCH" (DRENCH_VERSION_STRING is the
+ * version it was compiled against). */
+DRENCH_API const char* drench_version(void);
 
 #ifdef __cplusplus
 }

@@ -18,15 +18,21 @@
 // (CorrectionKind::impulse, N s per point) as external impulses, publish again. A solver that does not
 // declare repeats is coupled in one pass, as in the explicit scheme.
 //
+// C++17 or later. Arrays go in and out as drench::span (drench/span.hpp): a std::vector, std::array,
+// std::span or {pointer, size} converts to it, and under C++20 a std::span takes it.
+//
 // Errors (a refused declaration, a peer that died or stopped answering, an aborted session) throw
 // drench::Error, whose what() names the peer and the reason.
 #include <array>
 #include <cstdint>
 #include <memory>
 #include <optional>
-#include <span>
 #include <stdexcept>
 #include <string>
+
+#include "drench/export.h"
+#include "drench/span.hpp"
+#include "drench/version.h"
 
 namespace drench {
 
@@ -74,10 +80,14 @@ struct Emission {
 // This window's state, in place in the transport's buffers (shared memory: no copy). Positions are
 // #n x 3 doubles, row major; inv_mass is #n (0 = pinned or kinematic).
 struct State {
-  std::span<double> x0, x1, inv_mass;
+  span<double> x0, x1, inv_mass;
 };
 
-class Error : public std::runtime_error {
+// The version of the library the program runs with, "MAJOR.MINOR.PATCH" (DRENCH_VERSION_STRING in
+// drench/version.h is the one it was compiled against).
+DRENCH_API const char* version();
+
+class DRENCH_API Error : public std::runtime_error {
  public:
   Error(const std::string& what, std::string peer) : std::runtime_error(what), peer_(std::move(peer)) {}
   const std::string& peer() const { return peer_; }  // who failed: "drench-coupler", a participant, or ""
@@ -86,7 +96,7 @@ class Error : public std::runtime_error {
   std::string peer_;
 };
 
-class Participant {
+class DRENCH_API Participant {
  public:
   // name: as the scene names this participant; uri: "shm://SESSION" or "dds://DOMAIN/SESSION".
   // Deadlines come from DRENCH_JOIN_TIMEOUT_MS, DRENCH_WINDOW_TIMEOUT_MS, DRENCH_HEARTBEAT_MS.
@@ -98,8 +108,8 @@ class Participant {
   // Declares the role, the first window's point count, inverse masses (#points; copied into every
   // window's state while the count stays the same) and, for meshes, #T x 3 triangles. repeats: this
   // solver can redo a window from its start (see Window::iteration).
-  void declare(Role role, size_t points, std::span<const double> inv_mass,
-               std::span<const std::array<int32_t, 3>> triangles = {}, bool repeats = false);
+  void declare(Role role, size_t points, span<const double> inv_mass,
+               span<const std::array<int32_t, 3>> triangles = {}, bool repeats = false);
   uint64_t windows() const;  // windows the session runs
   double dt() const;         // window length
 
@@ -110,27 +120,27 @@ class Participant {
   State state(size_t n);
   size_t state_size() const;  // n of the last state() call in this window
   // Publishes the state, blocks until the corrections arrive and returns them (touched points only).
-  std::span<const CorrectionRecord> advance();
+  span<const CorrectionRecord> advance();
   // The same, then applies the velocity records: for each touched point i, x[i] = x0[i] + dt v'[i] and
   // v[i] = v'[i]. x and v are #n x 3 doubles (the caller's arrays); returns the number of touched points.
   // Mass records are left to the caller: see mass_changes().
-  size_t advance(std::span<double> x, std::span<double> v);
+  size_t advance(span<double> x, span<double> v);
   // After advance: false when the daemon asked for a repeat of this window (next_window() then returns
   // it again with a higher iteration), true when the window is done.
   bool window_complete() const;
   // The last advance's records (valid until the next state() or advance()).
-  std::span<const CorrectionRecord> last_corrections() const;
+  span<const CorrectionRecord> last_corrections() const;
   // This window's mass records (after advance), in point order; empty without wetting. A solver sets
   // the masses (a cloth: its node masses; a fluid: its particle masses, removing those set to 0) and
   // reports them in the next window's inv_mass.
-  std::span<const MassChange> mass_changes() const;
+  span<const MassChange> mass_changes() const;
   // This window's new particles (after advance), for a fluid to add; empty unless the scene drips.
-  std::span<const Emission> emitted() const;
+  span<const Emission> emitted() const;
   // Leaves the session (also done by the destructor).
   void finalize();
 
  private:
-  struct Impl;
+  struct DRENCH_LOCAL Impl;
   std::unique_ptr<Impl> impl_;
 };
 

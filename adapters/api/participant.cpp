@@ -1,5 +1,6 @@
 #include "drench/participant.hpp"
 
+#include <cerrno>
 #include <cmath>
 #include <cstddef>
 #include <cstdlib>
@@ -16,8 +17,13 @@ std::chrono::milliseconds env_ms(const char* var, std::chrono::milliseconds fall
   const char* s = std::getenv(var);
   if (!s || !*s) return fallback;
   char* end = nullptr;
+  errno = 0;
   const long v = std::strtol(s, &end, 10);
-  if (*end != '\0' || v <= 0) throw Error(std::string(var) + "='" + s + "' is not a positive integer (ms)", {});
+  // Larger values overflowed the deadline arithmetic (10^13 ms timed out at once).
+  if (*end != '\0' || errno == ERANGE || v <= 0 || v > tr::kMaxDeadlineMs)
+    throw Error(std::string(var) + "='" + s + "' is not an integer in [1, " +
+                    std::to_string(tr::kMaxDeadlineMs) + "] (ms)",
+                {});
   return std::chrono::milliseconds(v);
 }
 

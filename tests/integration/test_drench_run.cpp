@@ -148,7 +148,26 @@ struct BadScene {
   std::string name;
   std::function<void(nlohmann::json&)> edit;
   std::string message;  // what stderr must say
+  std::string also = "";  // and this too, when not empty (the limit to raise)
 };
+
+// Each case: small_scene() edited, `drench run` exits 2 within 20 s naming the key (message), the file, and
+// starts nothing (no output directory).
+void expect_refused(const RunDir& d, const std::vector<BadScene>& cases) {
+  for (const BadScene& c : cases) {
+    nlohmann::json j = small_scene();
+    c.edit(j);
+    const fs::path scene = d.scene(j, c.name + ".json");
+    const fs::path out = d.dir / ("out_" + c.name);
+    Child run({kBin + "/drench", "run", scene.string(), "--out", out.string()}, d.dir / (c.name + ".log"));
+    EXPECT_EQ(run.wait_for(20s), 2) << c.name << ": " << run.log();
+    EXPECT_NE(run.log().find(c.message), std::string::npos) << c.name << ": " << run.log();
+    EXPECT_NE(run.log().find(c.also), std::string::npos) << c.name << ": " << run.log();
+    EXPECT_NE(run.log().find(scene.string()), std::string::npos)
+        << c.name << " does not name the file: " << run.log();
+    EXPECT_FALSE(fs::exists(out)) << c.name << ": something started";
+  }
+}
 
 TEST(DrenchRunBadInput, bad_scenes_are_refused_with_exit_2_before_anything_starts) {
   Watchdog dog(60s, "bad scenes");
@@ -170,17 +189,7 @@ TEST(DrenchRunBadInput, bad_scenes_are_refused_with_exit_2_before_anything_start
       {"pinned_out_of_range", [](nlohmann::json& j) { j["participants"][1]["pinned"] = {0, 5000}; },
        "'cloth.pinned' lists vertex 5000"},
   };
-  for (const BadScene& c : cases) {
-    nlohmann::json j = small_scene();
-    c.edit(j);
-    const fs::path scene = d.scene(j, c.name + ".json");
-    const fs::path out = d.dir / ("out_" + c.name);
-    Child run({kBin + "/drench", "run", scene.string(), "--out", out.string()}, d.dir / (c.name + ".log"));
-    EXPECT_EQ(run.wait_for(20s), 2) << c.name << ": " << run.log();
-    EXPECT_NE(run.log().find(c.message), std::string::npos) << c.name << ": " << run.log();
-    EXPECT_NE(run.log().find(scene.string()), std::string::npos) << c.name << " does not name the file: " << run.log();
-    EXPECT_FALSE(fs::exists(out)) << c.name << ": something started";
-  }
+  expect_refused(d, cases);
   // --set goes through the same checks.
   const fs::path scene = d.scene(small_scene());
   Child run({kBin + "/drench", "run", scene.string(), "--set", "time.end=-1", "--out", (d.dir / "o").string()},
@@ -190,6 +199,189 @@ TEST(DrenchRunBadInput, bad_scenes_are_refused_with_exit_2_before_anything_start
   Child nan({kBin + "/drench", "run", scene.string(), "--set", "participants.water.spacing=nan"}, d.dir / "nan.log");
   EXPECT_EQ(nan.wait_for(20s), 2) << nan.log();
   EXPECT_NE(nan.log().find("'participants[0].spacing' must be a number, not \"nan\""), std::string::npos) << nan.log();
+}
+
+// Scenes every check of the scene file passed, that then failed after every process started (a degenerate
+// triangle, an overflowing direction, a 17th participant, non-finite masses or motion: exit 1 or SIGFPE
+// of drench-sph), or ran with a wrapped integer (pinned 2^32 pinned vertex 0; 10^13 ms, a wrong message).
+TEST(DrenchRunFaultInput, scenes_that_cannot_run_are_refused_before_anything_starts) {
+  Watchdog dog(90s, "scenes that cannot run");
+  RunDir d("cannot_run");
+  std::ofstream(d.dir / "degenerate.obj") << "v 0 0 0\nv 0.1 0 0\nv 0.2 0 0\nv 0 0 0.1\nf 1 2 3\nf 1 2 4\n";
+  const auto jet = [](nlohmann::json& j, const nlohmann::json& direction) {
+    j["participants"][0]["emitters"] = nlohmann::json::parse(R"([{"center": [0, 0.1, 0], "speed": 1.0}])");
+    j["participants"][0]["emitters"][0]["direction"] = direction;
+  };
+  expect_refused(
+      d,
+      {
+          {"degenerate_cloth_triangle",
+           [&](nlohmann::json& j) {
+             j["participants"][1]["mesh"] = {{"obj", (d.dir / "degenerate.obj").string()}};
+             j["participants"][1]["pinned"] = nlohmann::json::array({0});
+           },
+           "'participants[1].mesh.obj' triangle 0 (vertices 0, 1, 2) has zero area"},
+          {"jet_direction_overflows",
+           [&](nlohmann::json& j) {
+             jet(j, {1.5e308, 1.5e308, 0});
+           },
+           "'participants[0].emitters[0].direction' must have a finite length"},
+          {"jet_direction_zero",
+           [&](nlohmann::json& j) {
+             jet(j, {0, 0, 0});
+           },
+           "'participants[0].emitters[0].direction' must not be zero"},
+          {"more_participants_than_slots",
+           [](nlohmann::json& j) {
+             for (int i = 0; i < 15; ++i) {
+               nlohmann::json plate = j["participants"][2];
+               plate["name"] = "plate" + std::to_string(i);
+               j["participants"].push_back(plate);
+             }
+           },
+           "'participants' lists 18 participants, more than a session's 16"},
+          {"density_overflows", [](nlohmann::json& j) { j["participants"][0]["density"] = 1e300; },
+           "'participants[0].density' gives particles of 1e+294 kg"},
+          {"density_underflows", [](nlohmann::json& j) { j["participants"][0]["density"] = 1e-300; },
+           "'participants[0].density' gives particles of 1e-306 kg"},
+          {"window_overflows", [](nlohmann::json& j) { j["time"]["dt"] = j["time"]["end"] = 1e300; },
+           "'time.dt' moves the state by"},
+          {"run_overflows",
+           [](nlohmann::json& j) {
+             j["time"] = {{"dt", 1e20}, {"end", 1e25}};
+           },
+           "'time.end' lets speeds reach"},
+          {"thickness_wider_than_the_scene", [](nlohmann::json& j) { j["coupling"]["thickness"] = 1e308; },
+           "'coupling.thickness' is 1e+308 m, wider than the whole scene"},
+          {"pinned_beyond_int",
+           [](nlohmann::json& j) { j["participants"][1]["pinned"] = nlohmann::json::parse("[4294967296]"); },
+           "'participants[1].pinned' must be an integer in [0, 1000000000], not 4294967296"},
+          {"join_timeout_overflows",
+           [](nlohmann::json& j) { j["runtime"]["join_timeout_ms"] = 10000000000000L; },
+           "'runtime.join_timeout_ms' must be an integer in [1, 1000000000], not 10000000000000"},
+          {"numeric_participant_name", [](nlohmann::json& j) { j["participants"][1]["name"] = 5; },
+           "'participants[1].name' must be a string, not 5"},
+      });
+}
+
+// Work without bound: spacing 1e-6, a huge container, a jet of radius 1e6, 10^9 substeps or a 4096 x 4096
+// cloth ran until memory or patience ended; spacing 1e-12 or blocks at 1e300 gave exit 0 with an empty
+// fluid (an int overflow); a tiny dt wrapped the window count. Each is refused naming the key that asks too
+// much and the runtime limit that would allow it.
+TEST(DrenchRunFaultInput, scenes_that_ask_too_much_are_refused_naming_the_key_and_the_limit_to_raise) {
+  Watchdog dog(90s, "scenes that ask too much");
+  RunDir d("too_much");
+  const auto water = [](nlohmann::json& j) -> nlohmann::json& { return j["participants"][0]; };
+  expect_refused(
+      d,
+      {
+          {"spacing_1e-6", [&](nlohmann::json& j) { water(j)["spacing"] = 1e-6; },
+           "'participants[0].blocks[0]' asks for about 2.56e+14 particles", "raise 'runtime.max_particles'"},
+          {"spacing_1e-12", [&](nlohmann::json& j) { water(j)["spacing"] = 1e-12; },
+           "'participants[0].blocks[0]' asks for about 2.56e+32 particles", "raise 'runtime.max_particles'"},
+          {"blocks_at_1e300",
+           [&](nlohmann::json& j) {
+             water(j)["blocks"] =
+                 nlohmann::json::parse(R"([{"min": [1e300, 1e300, 1e300], "max": [2e300, 2e300, 2e300]}])");
+           },
+           "'participants[0].blocks[0]' asks for about inf particles", "raise 'runtime.max_particles'"},
+          {"huge_container",
+           [&](nlohmann::json& j) {
+             water(j)["container"] = {{"min", {-1000, -1000, -1000}}, {"max", {1000, 1000, 1000}}};
+           },
+           "'participants[0].container' asks for about", "raise 'runtime.max_particles'"},
+          {"jet_radius_1e6",
+           [&](nlohmann::json& j) {
+             water(j)["emitters"] = nlohmann::json::parse(
+                 R"([{"center": [0, 0.1, 0], "direction": [0, -1, 0], "radius": 1e6}])");
+           },
+           "'participants[0].emitters[0]' asks for about", "raise 'runtime.max_particles'"},
+          {"substeps_1e9", [](nlohmann::json& j) { j["participants"][1]["substeps"] = 1000000000; },
+           "'participants[1].substeps' asks for about 3e+10 steps", "raise 'runtime.max_steps'"},
+          {"dt_1e-300", [](nlohmann::json& j) { j["time"]["dt"] = 1e-300; }, "'time.dt' asks for about",
+           "raise 'runtime.max_steps'"},
+          {"cloth_4096x4096",
+           [](nlohmann::json& j) {
+             j["participants"][1]["mesh"]["grid"]["cells"] = {4096, 4096};
+           },
+           "'participants[1].mesh.grid.cells' asks for about 1.68e+07 mesh vertices",
+           "raise 'runtime.max_cloth_vertices'"},
+          {"surface_cells_1e-6",
+           [](nlohmann::json& j) {
+             j["surface"] = {{"cell_size", 1e-6}};
+           },
+           "'surface.cell_size' asks for about", "raise 'runtime.max_surface_cells'"},
+          {"memory_over_a_lowered_limit",
+           [&](nlohmann::json& j) {
+             water(j)["spacing"] = 0.001;
+             j["runtime"]["max_memory_mb"] = 100;
+           },
+           "'participants[0].blocks[0]' asks for about 262 MB of memory", "raise 'runtime.max_memory_mb'"},
+          {"particles_over_a_lowered_limit", [](nlohmann::json& j) { j["runtime"]["max_particles"] = 100; },
+           "'participants[0].blocks[0]' asks for about 256 particles",
+           "more than runtime.max_particles = 100"},
+          {"spacing_wider_than_the_block", [&](nlohmann::json& j) { water(j)["spacing"] = 1e308; },
+           "'participants[0].blocks[0]' holds no particle"},
+      });
+  // The estimate of the scene as it is: 8 x 4 x 8 particles, 11 x 11 + 3 x 3 vertices, 30 windows.
+  Child check({kBin + "/drench", "check", d.scene(small_scene()).string()}, d.dir / "check.log");
+  EXPECT_EQ(check.wait_for(20s), 0) << check.log();
+  EXPECT_NE(check.log().find("particles 256 (10000000), mesh vertices 130 (1000000), steps 30 (10000000)"),
+            std::string::npos)
+      << check.log();
+}
+
+// The checks live in the scene module: drench-coupler and every adapter refuse the same scenes, exit 2
+// naming the key and the file. --set into a participant index beyond any integer, or past a participant
+// whose name is a number, aborted each of them (SIGABRT: stoul, a JSON type error; drench run said only
+// "stoul"); DRENCH_JOIN_TIMEOUT_MS=10^13 overflowed to an immediate timeout.
+TEST(DrenchRunFaultInput, every_process_refuses_the_same_scenes_and_set_paths_naming_the_key) {
+  Watchdog dog(120s, "every process refuses");
+  RunDir d("every_process");
+  nlohmann::json big = small_scene(), numeric = small_scene();
+  big["participants"][1]["mesh"]["grid"]["cells"] = {4096, 4096};
+  numeric["participants"][0]["name"] = 5;
+  struct Case {
+    fs::path scene;
+    std::vector<std::string> set;
+    std::string message;
+  };
+  const std::vector<Case> cases = {
+      {d.scene(big, "big.json"),
+       {},
+       "'participants[1].mesh.grid.cells' asks for about 1.68e+07 mesh vertices"},
+      {d.scene(small_scene(), "index.json"),
+       {"--set", "participants.99999999999999999999999.x=1"},
+       "--set 'participants.99999999999999999999999.x=1': no element 'participants.99999999999999999999999'"},
+      {d.scene(numeric, "numeric.json"),
+       {"--set", "participants.cloth.stretch=100"},
+       "'participants[0].name' must be a string, not 5"},
+  };
+  const std::string uri = "shm://refuse-" + std::to_string(getpid());
+  for (const Case& c : cases) {
+    const std::vector<std::vector<std::string>> commands = {
+        {kBin + "/drench", "run", c.scene.string(), "--out", (d.dir / "out").string()},
+        {kBin + "/drench-coupler", c.scene.string(), "--uri", uri},
+        {kBin + "/drench-sph", c.scene.string(), "--participant", "water", "--uri", uri},
+        {kBin + "/drench-cloth", c.scene.string(), "--participant", "cloth", "--uri", uri},
+        {kBin + "/drench-mesh", c.scene.string(), "--participant", "plate", "--uri", uri},
+    };
+    for (std::vector<std::string> command : commands) {
+      command.insert(command.end(), c.set.begin(), c.set.end());
+      Child p(command, d.dir / "process.log");
+      EXPECT_EQ(p.wait_for(20s), 2) << command[0] << " " << c.scene << ": " << p.log();
+      EXPECT_NE(p.log().find(c.message), std::string::npos) << command[0] << ": " << p.log();
+      EXPECT_NE(p.log().find(c.scene.string()), std::string::npos)
+          << command[0] << " does not name the file: " << p.log();
+    }
+  }
+  EXPECT_FALSE(fs::exists(d.dir / "out")) << "something started";
+  Child mesh({kBin + "/drench-mesh", cases[1].scene.string(), "--participant", "plate", "--uri", uri},
+             d.dir / "join.log", {"DRENCH_JOIN_TIMEOUT_MS=10000000000000"});
+  EXPECT_EQ(mesh.wait_for(20s), 2) << mesh.log();
+  EXPECT_NE(mesh.log().find("DRENCH_JOIN_TIMEOUT_MS='10000000000000' is not an integer in [1, 1000000000]"),
+            std::string::npos)
+      << mesh.log();
 }
 
 TEST_P(DrenchRun, a_child_killed_mid_run_stops_the_run_within_2s_leaving_nothing_behind) {

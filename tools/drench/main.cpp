@@ -96,6 +96,12 @@ int main(int argc, char** argv) {
   run->add_flag("--no-verify", [&](int64_t) { run_opts.verify = false; }, "skip the independent leak verifier");
   run->add_flag("--quiet", run_opts.quiet, "print errors only");
 
+  drench::cli::RunOptions check_opts;
+  auto* check = app.add_subcommand(
+      "check", "drench run's validation alone: the scene, its meshes, the resource estimate");
+  check->add_option("scene", check_opts.scene, "scene file (JSON)")->required()->check(CLI::ExistingFile);
+  check->add_option("--set", check_opts.overrides, "override a scene key: key.path=value (repeatable)");
+
   drench::cli::RenderOptions render_opts;
   auto* render = app.add_subcommand("render", "a PNG picture of a frame of a run (particles by speed, cloth shaded)");
   render->add_option("dir", render_opts.dir, "the run's output directory (or its frames/)")->required();
@@ -115,6 +121,7 @@ int main(int argc, char** argv) {
   }
   try {
     if (*run) return drench::cli::run_scene(run_opts);
+    if (*check) return drench::cli::check_scene(check_opts);
     if (*render) return drench::cli::render_command(render_opts);
     if (*ccd) return drench::cli::ccd_bench(ccd_files);
     if (*bench) return drench::cli::bench_coupling(bc);

@@ -23,6 +23,7 @@
 #include "drench/geometry/triangle_triangle.hpp"
 #include "drench/io/frames.hpp"
 #include "drench/io/obj.hpp"
+#include "drench/scene/limits.hpp"
 #include "drench/scene/mesh_source.hpp"
 #include "drench/scene/scene.hpp"
 #include "drench/surface/reconstruct.hpp"
@@ -248,14 +249,30 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
 
 }  // namespace
 
+int check_scene(const RunOptions& o) {
+  try {
+    const scene::Scene s = scene::load_scene(o.scene, o.overrides);
+    const scene::ResourceEstimate e = scene::estimate_resources(s);
+    const scene::RuntimeSpec& r = s.runtime;
+    std::printf(
+        "%s: valid; estimate (limit): particles %.3g (%ld), mesh vertices %.3g (%ld), steps %.3g (%ld), "
+        "surface cells %.3g (%ld), memory %.3g MB (%ld)\n",
+        s.file.c_str(), e.particles.amount, r.max_particles, e.mesh_vertices.amount, r.max_cloth_vertices,
+        e.steps.amount, r.max_steps, e.surface_cells.amount, r.max_surface_cells, e.memory_mb.amount,
+        r.max_memory_mb);
+    return 0;
+  } catch (const scene::SceneError& e) {
+    std::cerr << "drench check: " << e.what() << "\n";
+    return 2;
+  }
+}
+
 int run_scene(const RunOptions& o) {
   const auto started = Clock::now();
   // 1. The whole scene first: nothing starts on bad input.
   scene::Scene s;
   try {
-    s = scene::load_scene(o.scene, o.overrides);
-    for (const auto& p : s.participants)
-      if (p.solver != "sph") scene::pinned_vertices(p, scene::build_mesh(p.mesh), s.file);
+    s = scene::load_scene(o.scene, o.overrides);  // meshes and resources included (scene/limits.hpp)
   } catch (const scene::SceneError& e) {
     std::cerr << "drench run: " << e.what() << "\n";
     return 2;

@@ -17,5 +17,8 @@ struct RunOptions {
 // Exit codes: 0 done; 2 bad input (nothing was started, or a child refused it); 1 a child failed (named on
 // stderr); 130 interrupted (Ctrl-C / SIGTERM: every child stopped, frames written so far kept).
 int run_scene(const RunOptions& o);
+// drench check: run_scene's validation alone (scene, meshes, resource estimate); prints the estimate.
+// 0 valid, 2 refused.
+int check_scene(const RunOptions& o);
 
 }  // namespace drench::cli

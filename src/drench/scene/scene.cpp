@@ -1,8 +1,12 @@
 #include "drench/scene/scene.hpp"
 
+#include <charconv>
 #include <cmath>
 #include <fstream>
 #include <set>
+
+#include "drench/scene/limits.hpp"
+#include "drench/transport/limits.hpp"
 
 namespace drench::scene {
 namespace {
@@ -62,13 +66,17 @@ class Reader {
     if (!has(k)) fail(key(k), "is required");
     return number(k, 0, positive);
   }
-  int integer(const std::string& k, int fallback, int min) {
-    if (!has(k)) return fallback;
-    const json& v = at(k);
-    if (!v.is_number_integer()) fail(key(k), "must be an integer, not " + v.dump());
-    const long x = v.get<long>();
-    if (x < min || x > 1'000'000'000) fail(key(k), "must be an integer >= " + std::to_string(min) + ", not " + v.dump());
-    return static_cast<int>(x);
+  // Every integer of a scene is in [min, max] (max at most 10^9, so that counts and products of two stay
+  // far from overflowing): checked on the JSON value, before any conversion could wrap it.
+  long integer_value(const json& v, const std::string& k, long min, long max = 1'000'000'000) const {
+    const auto range = "an integer in [" + std::to_string(min) + ", " + std::to_string(max) + "], not ";
+    if (!v.is_number_integer()) fail(k, "must be " + range + v.dump());
+    const bool huge = v.is_number_unsigned() && v.get<unsigned long>() > static_cast<unsigned long>(max);
+    if (huge || v.get<long>() < min || v.get<long>() > max) fail(k, "must be " + range + v.dump());
+    return v.get<long>();
+  }
+  long integer(const std::string& k, long fallback, long min, long max = 1'000'000'000) {
+    return has(k) ? integer_value(at(k), key(k), min, max) : fallback;
   }
   bool boolean(const std::string& k, bool fallback) {
     if (!has(k)) return fallback;
@@ -106,9 +114,7 @@ class Reader {
     }
     return out;
   }
-  [[noreturn]] void fail(const std::string& k, const std::string& why) const {
-    throw SceneError(file_.string() + ": '" + k + "' " + why);
-  }
+  [[noreturn]] void fail(const std::string& k, const std::string& why) const { refuse(file_, k, why); }
   const std::filesystem::path& file() const { return file_; }
 
  private:
@@ -136,10 +142,14 @@ void apply_override(json& root, const std::string& assignment, const std::filesy
     done += (done.empty() ? "" : ".") + step;
     if (node->is_array()) {
       json* next = nullptr;
-      for (json& e : *node)
-        if (e.is_object() && e.value("name", std::string()) == step) next = &e;
-      if (!next && !step.empty() && std::all_of(step.begin(), step.end(), ::isdigit) && std::stoul(step) < node->size())
-        next = &(*node)[std::stoul(step)];
+      for (json& e : *node)  // a name that is not a string (refused later, naming its key) matches nothing
+        if (e.is_object() && e.contains("name") && e["name"].is_string() &&
+            e["name"].get<std::string>() == step)
+          next = &e;
+      size_t index = 0;
+      const auto [end, err] = std::from_chars(step.data(), step.data() + step.size(), index);
+      if (!next && err == std::errc() && end == step.data() + step.size() && index < node->size())
+        next = &(*node)[index];
       if (!next) throw SceneError(file.string() + ": --set '" + assignment + "': no element '" + done + "'");
       if (last) {
         *next = value;
@@ -179,11 +189,10 @@ MeshSpec read_mesh(Reader& p, const std::string& where) {
     }
     if (g.has("cells")) {
       const json& v = g.at("cells");
-      if (!v.is_array() || v.size() != 2 || !v[0].is_number_integer() || !v[1].is_number_integer() ||
-          v[0].get<long>() < 1 || v[1].get<long>() < 1 || v[0].get<long>() > 4096 || v[1].get<long>() > 4096)
+      if (!v.is_array() || v.size() != 2)
         g.fail(g.key("cells"), "must be 2 integers in [1, 4096], not " + v.dump());
-      s.cells[0] = v[0].get<int>();
-      s.cells[1] = v[1].get<int>();
+      for (int a = 0; a < 2; ++a)
+        s.cells[a] = static_cast<int>(g.integer_value(v[a], g.key("cells"), 1, 4096));
     }
     const std::string n = g.string("normal", "y", {"x", "y", "z"});
     s.normal = n[0] - 'x';
@@ -200,6 +209,90 @@ MeshSpec read_mesh(Reader& p, const std::string& where) {
   return m;
 }
 
+JetSpec read_jet(Reader& r) {
+  r.string("type", "jet", {"jet"});
+  JetSpec k;
+  k.center = r.vec3("center", Vec3::Zero(), true);
+  k.direction = r.vec3("direction", Vec3::Zero(), true);
+  // stableNorm: [1e-200, 0, 0] is a direction, [1e308, 1e308, 0] one whose length overflows.
+  const double length = k.direction.stableNorm();
+  if (!(length > 0)) r.fail(r.key("direction"), "must not be zero");
+  if (!std::isfinite(length))
+    r.fail(r.key("direction"), "must have a finite length, not " + r.at("direction").dump());
+  k.direction /= length;
+  k.radius = r.number("radius", k.radius, true);
+  k.speed = r.number("speed", k.speed, true);
+  k.start = r.number("start", k.start, false, true);
+  k.end = r.number("end", k.end);
+  if (!(k.end > k.start)) r.fail(r.key("end"), "must be after 'start'");
+  return k;
+}
+
+void read_fluid(Reader& p, ParticipantSpec& s, const std::filesystem::path& file) {
+  s.spacing = p.number("spacing", s.spacing, true);
+  s.density = p.number("density", s.density, true);
+  s.viscosity = p.number("viscosity", s.viscosity, false, true);
+  s.kill_below = p.number("kill_below", s.kill_below);
+  s.pressure_solver = p.string("pressure_solver", s.pressure_solver, {"dfsph", "pcisph"});
+  if (p.has("blocks")) {
+    const json& b = p.at("blocks");
+    if (!b.is_array()) p.fail(p.key("blocks"), "must be an array");
+    for (size_t i = 0; i < b.size(); ++i) {
+      Reader r(b[i], p.key("blocks") + "[" + std::to_string(i) + "]", file);
+      BlockSpec k;
+      k.min = r.vec3("min", Vec3::Zero(), true);
+      k.max = r.vec3("max", Vec3::Zero(), true);
+      k.velocity = r.vec3("velocity", Vec3::Zero());
+      if (!((k.max - k.min).array() > 0).all()) r.fail(r.key("max"), "must exceed 'min' on every axis");
+      s.blocks.push_back(k);
+    }
+  }
+  if (p.has("emitters")) {
+    const json& e = p.at("emitters");
+    if (!e.is_array()) p.fail(p.key("emitters"), "must be an array");
+    for (size_t i = 0; i < e.size(); ++i) {
+      Reader r(e[i], p.key("emitters") + "[" + std::to_string(i) + "]", file);
+      s.emitters.push_back(read_jet(r));
+    }
+  }
+  if (p.has("container")) {
+    Reader r(p.at("container"), p.key("container"), file);
+    Aabb box;
+    box.lo = r.vec3("min", Vec3::Zero(), true);
+    box.hi = r.vec3("max", Vec3::Zero(), true);
+    if (!((box.hi - box.lo).array() > 0).all()) r.fail(r.key("max"), "must exceed 'min' on every axis");
+    s.container = box;
+  }
+  if (s.blocks.empty() && s.emitters.empty())
+    p.fail(p.key("blocks"), "an sph participant needs 'blocks' or 'emitters'");
+}
+
+void read_cloth(Reader& p, ParticipantSpec& s) {
+  if (p.has("pinned")) {
+    const json& v = p.at("pinned");
+    if (v.is_string()) {
+      s.pinned = p.string("pinned", "none", {"corners", "none"});
+    } else if (v.is_array()) {
+      s.pinned = "list";
+      for (const json& i : v)  // 4294967296 pinned vertex 0 when it was converted unchecked
+        s.pinned_vertices.push_back(static_cast<int>(p.integer_value(i, p.key("pinned"), 0)));
+    } else {
+      p.fail(p.key("pinned"), "must be \"corners\", \"none\" or a list of vertex indices");
+    }
+  }
+  s.areal_density = p.number("areal_density", s.areal_density, true);
+  s.stretch = p.number("stretch", s.stretch, true);
+  s.bend = p.number("bend", s.bend, false, true);
+  s.damping = p.number("damping", s.damping, false, true);
+  s.substeps = static_cast<int>(p.integer("substeps", s.substeps, 1));
+  s.cg_tolerance = p.number("cg_tolerance", s.cg_tolerance, true);
+  // The masses the cloth gives the coupler for its impulses (read by the cloth adapter from `raw`; see
+  // drench::cloth::ContactMass): its stiffness for the window included, one ring of neighbours giving
+  // way ("one_ring", the default) or none ("diagonal"); or the node masses alone ("lumped": unstable for
+  // a light cloth under heavy water).
+  p.string("response", "one_ring", {"one_ring", "diagonal", "lumped"});
+}
+
 ParticipantSpec read_participant(const json& j, const std::string& where, const std::filesystem::path& file) {
   Reader p(j, where, file);
   ParticipantSpec s;
@@ -209,93 +302,42 @@ ParticipantSpec read_participant(const json& j, const std::string& where, const 
   for (char c : s.name)
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'))
       p.fail(p.key("name"), "'" + s.name + "' may hold only letters, digits, '_' and '-'");
-  if (s.name.size() > 47) p.fail(p.key("name"), "is longer than 47 characters");
+  if (s.name.size() > transport::kMaxNameLength)
+    p.fail(p.key("name"), "is longer than " + std::to_string(transport::kMaxNameLength) + " characters");
   if (!p.has("solver")) p.fail(p.key("solver"), "is required");
   s.solver = p.string("solver", "", {"sph", "cloth", "mesh"});
   if (s.solver == "sph") {
-    s.spacing = p.number("spacing", s.spacing, true);
-    s.density = p.number("density", s.density, true);
-    s.viscosity = p.number("viscosity", s.viscosity, false, true);
-    s.kill_below = p.number("kill_below", s.kill_below);
-    s.pressure_solver = p.string("pressure_solver", s.pressure_solver, {"dfsph", "pcisph"});
-    if (p.has("blocks")) {
-      const json& b = p.at("blocks");
-      if (!b.is_array()) p.fail(p.key("blocks"), "must be an array");
-      for (size_t i = 0; i < b.size(); ++i) {
-        Reader r(b[i], p.key("blocks") + "[" + std::to_string(i) + "]", file);
-        BlockSpec k;
-        k.min = r.vec3("min", Vec3::Zero(), true);
-        k.max = r.vec3("max", Vec3::Zero(), true);
-        k.velocity = r.vec3("velocity", Vec3::Zero());
-        if (!((k.max - k.min).array() > 0).all()) r.fail(r.key("max"), "must exceed 'min' on every axis");
-        s.blocks.push_back(k);
-      }
-    }
-    if (p.has("emitters")) {
-      const json& e = p.at("emitters");
-      if (!e.is_array()) p.fail(p.key("emitters"), "must be an array");
-      for (size_t i = 0; i < e.size(); ++i) {
-        Reader r(e[i], p.key("emitters") + "[" + std::to_string(i) + "]", file);
-        r.string("type", "jet", {"jet"});
-        JetSpec k;
-        k.center = r.vec3("center", Vec3::Zero(), true);
-        k.direction = r.vec3("direction", Vec3::Zero(), true);
-        if (!(k.direction.norm() > 0)) r.fail(r.key("direction"), "must not be zero");
-        k.direction.normalize();
-        k.radius = r.number("radius", k.radius, true);
-        k.speed = r.number("speed", k.speed, true);
-        k.start = r.number("start", k.start, false, true);
-        k.end = r.number("end", k.end);
-        if (!(k.end > k.start)) r.fail(r.key("end"), "must be after 'start'");
-        s.emitters.push_back(k);
-      }
-    }
-    if (p.has("container")) {
-      Reader r(p.at("container"), p.key("container"), file);
-      Aabb box;
-      box.lo = r.vec3("min", Vec3::Zero(), true);
-      box.hi = r.vec3("max", Vec3::Zero(), true);
-      if (!((box.hi - box.lo).array() > 0).all()) r.fail(r.key("max"), "must exceed 'min' on every axis");
-      s.container = box;
-    }
-    if (s.blocks.empty() && s.emitters.empty()) p.fail(p.key("blocks"), "an sph participant needs 'blocks' or 'emitters'");
-  } else {
-    s.mesh = read_mesh(p, s.solver);
-    if (s.solver == "cloth") {
-      if (p.has("pinned")) {
-        const json& v = p.at("pinned");
-        if (v.is_string()) {
-          s.pinned = p.string("pinned", "none", {"corners", "none"});
-        } else if (v.is_array()) {
-          s.pinned = "list";
-          for (const json& i : v) {
-            if (!i.is_number_integer() || i.get<long>() < 0) p.fail(p.key("pinned"), "must list vertex indices >= 0");
-            s.pinned_vertices.push_back(i.get<int>());
-          }
-        } else {
-          p.fail(p.key("pinned"), "must be \"corners\", \"none\" or a list of vertex indices");
-        }
-      }
-      s.areal_density = p.number("areal_density", s.areal_density, true);
-      s.stretch = p.number("stretch", s.stretch, true);
-      s.bend = p.number("bend", s.bend, false, true);
-      s.damping = p.number("damping", s.damping, false, true);
-      s.substeps = p.integer("substeps", s.substeps, 1);
-      s.cg_tolerance = p.number("cg_tolerance", s.cg_tolerance, true);
-      // The masses the cloth gives the coupler for its impulses (read by the cloth adapter from `raw`; see
-      // drench::cloth::ContactMass): its stiffness for the window included, one ring of neighbours giving
-      // way ("one_ring", the default) or none ("diagonal"); or the node masses alone ("lumped": unstable for
-      // a light cloth under heavy water).
-      p.string("response", "one_ring", {"one_ring", "diagonal", "lumped"});
-    } else if (p.has("motion")) {
-      Reader m(p.at("motion"), p.key("motion"), file);
-      s.motion_velocity = m.vec3("velocity", Vec3::Zero());
-    }
+    read_fluid(p, s, file);
+    return s;
+  }
+  s.mesh = read_mesh(p, s.solver);
+  if (s.solver == "cloth") {
+    read_cloth(p, s);
+  } else if (p.has("motion")) {
+    Reader m(p.at("motion"), p.key("motion"), file);
+    s.motion_velocity = m.vec3("velocity", Vec3::Zero());
   }
   return s;
 }
 
+void read_runtime(Reader& r, RuntimeSpec& t) {
+  Reader c(r.at("runtime"), "runtime", r.file());
+  const long ms = transport::kMaxDeadlineMs;
+  t.join_timeout_ms = static_cast<int>(c.integer("join_timeout_ms", t.join_timeout_ms, 1, ms));
+  t.window_timeout_ms = static_cast<int>(c.integer("window_timeout_ms", t.window_timeout_ms, 1, ms));
+  t.heartbeat_ms = static_cast<int>(c.integer("heartbeat_ms", t.heartbeat_ms, 50, ms));
+  t.max_particles = c.integer("max_particles", t.max_particles, 1);
+  t.max_cloth_vertices = c.integer("max_cloth_vertices", t.max_cloth_vertices, 1);
+  t.max_steps = c.integer("max_steps", t.max_steps, 1);
+  t.max_surface_cells = c.integer("max_surface_cells", t.max_surface_cells, 1);
+  t.max_memory_mb = c.integer("max_memory_mb", t.max_memory_mb, 1);
+}
+
 }  // namespace
+
+void refuse(const std::filesystem::path& file, const std::string& key, const std::string& why) {
+  throw SceneError(file.string() + ": '" + key + "' " + why);
+}
 
 long TimeSpec::windows() const { return std::lround(end / dt); }
 
@@ -318,8 +360,10 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     Reader t(r.at("time"), "time", s.file);
     s.time.dt = t.required_number("dt", true);
     s.time.end = t.required_number("end", true);
-    s.time.frame_every = t.integer("frame_every", s.time.frame_every, 1);
-    if (s.time.windows() < 1) t.fail("time.end", "must be at least one window (time.dt)");
+    s.time.frame_every = static_cast<int>(t.integer("frame_every", s.time.frame_every, 1));
+    // In doubles: a ratio beyond a long's range is refused by runtime.max_steps (limits.cpp), not wrapped
+    // here.
+    if (!(s.time.end / s.time.dt >= 0.5)) t.fail("time.end", "must be at least one window (time.dt)");
   }
   if (r.has("coupling")) {
     Reader c(r.at("coupling"), "coupling", s.file);
@@ -329,8 +373,8 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     p.ccd = parse_ccd_mode(c.string("ccd", "always", {"always", "auto", "off"}));
     p.friction = c.number("friction", p.friction, false, true);
     p.slip = parse_slip(c.string("slip", "free", {"free", "no-slip"}));
-    p.iterations = c.integer("iterations", p.iterations, 1);
-    p.ccd_passes = c.integer("ccd_passes", p.ccd_passes, 1);
+    p.iterations = static_cast<int>(c.integer("iterations", p.iterations, 1));
+    p.ccd_passes = static_cast<int>(c.integer("ccd_passes", p.ccd_passes, 1));
     p.ccd_tolerance = c.number("ccd_tolerance", p.ccd_tolerance, true);
     p.separation = c.number("separation", p.separation, true);
     p.spring_cap = c.number("spring_cap", p.spring_cap, true);
@@ -339,7 +383,7 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     k.acceleration = c.string("acceleration", "iqn-ils", {"iqn-ils", "aitken"}) == "aitken"
                          ? SchemeSpec::Acceleration::aitken
                          : SchemeSpec::Acceleration::iqn_ils;
-    k.max_iterations = c.integer("max_iterations", k.max_iterations, 1);
+    k.max_iterations = static_cast<int>(c.integer("max_iterations", k.max_iterations, 1));
     k.tolerance = c.number("tolerance", k.tolerance, true);
     k.relaxation = c.number("relaxation", k.relaxation, true);
     if (k.relaxation > 1) c.fail("relaxation", "must be in (0, 1]");
@@ -347,6 +391,10 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
   if (!r.has("participants")) r.fail("participants", "is required");
   const json& ps = r.at("participants");
   if (!ps.is_array() || ps.empty()) r.fail("participants", "must be a non-empty array");
+  if (ps.size() > transport::kMaxParticipants)
+    r.fail("participants", "lists " + std::to_string(ps.size()) + " participants, more than a session's " +
+                               std::to_string(transport::kMaxParticipants) +
+                               " (the shared-memory participant slots)");
   std::set<std::string> names;
   for (size_t i = 0; i < ps.size(); ++i) {
     s.participants.push_back(read_participant(ps[i], "participants[" + std::to_string(i) + "]", s.file));
@@ -370,18 +418,14 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     w.drip = c.boolean("drip", w.drip);
     s.wetting = w;
   }
-  if (r.has("runtime")) {
-    Reader c(r.at("runtime"), "runtime", s.file);
-    s.runtime.join_timeout_ms = c.integer("join_timeout_ms", s.runtime.join_timeout_ms, 1);
-    s.runtime.window_timeout_ms = c.integer("window_timeout_ms", s.runtime.window_timeout_ms, 1);
-    s.runtime.heartbeat_ms = c.integer("heartbeat_ms", s.runtime.heartbeat_ms, 50);
-  }
+  if (r.has("runtime")) read_runtime(r, s.runtime);
   std::filesystem::path out = "out/" + s.name;
   if (r.has("output")) {
     Reader c(r.at("output"), "output", s.file);
     out = c.string("dir", out.string());
   }
   s.output_dir = std::filesystem::absolute(out);
+  check_scene_limits(s);
   return s;
 }
 

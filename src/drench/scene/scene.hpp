@@ -83,6 +83,12 @@ struct RuntimeSpec {
   int join_timeout_ms = 20'000;   // how long drench-coupler waits for every participant
   int window_timeout_ms = 30'000; // a peer that takes longer for one window is declared unresponsive
   int heartbeat_ms = 1'000;       // a peer whose heartbeat is older than this is dead
+  // What a scene may ask for (limits.hpp); one that needs more is refused naming the key to raise.
+  long max_particles = 10'000'000;       // fluid and boundary particles, every sph participant together
+  long max_cloth_vertices = 1'000'000;   // vertices of every cloth and mesh participant together
+  long max_steps = 10'000'000;           // windows x the sub-steps and implicit passes of one window
+  long max_surface_cells = 100'000'000;  // the surface grid over the scene's extent
+  long max_memory_mb = 16'384;           // the estimate over every process
 };
 
 // How the daemon runs a window (coupling.scheme): one pass ("explicit"), or repeated ("implicit") for the
@@ -113,9 +119,12 @@ struct Scene {
   const ParticipantSpec* find(const std::string& participant) const;
 };
 
-// Reads and validates a scene. `overrides` are "key.path=value" strings (--set): the value is parsed as
-// JSON when it is valid JSON, else taken as a string; a path step into `participants` is a participant's
-// name or index (participants.water.spacing=0.004).
+// Throws SceneError "FILE: 'key' why": how every refused scene is reported.
+[[noreturn]] void refuse(const std::filesystem::path& file, const std::string& key, const std::string& why);
+
+// Reads and validates a scene (and checks what it asks for, limits.hpp). `overrides` are "key.path=value"
+// strings (--set): the value is parsed as JSON when it is valid JSON, else taken as a string; a path step
+// into `participants` is a participant's name or index (participants.water.spacing=0.004).
 Scene load_scene(const std::filesystem::path& file, const std::vector<std::string>& overrides = {});
 // The same from JSON already in memory (file names errors and resolves relative paths).
 Scene parse_scene(nlohmann::json j, const std::filesystem::path& file, const std::vector<std::string>& overrides = {});

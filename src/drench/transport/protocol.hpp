@@ -17,10 +17,11 @@
 #include <string>
 #include <vector>
 
+#include "drench/transport/limits.hpp"
+
 namespace drench::transport {
 
 inline constexpr uint32_t kProtocolVersion = 3;  // 2: corrections carry a kind (mass changes); 3: repeats
-inline constexpr size_t kMaxNameLength = 47;
 
 enum class Role : uint32_t { fluid = 1, cloth = 2, kinematic = 3 };
 const char* to_string(Role r);

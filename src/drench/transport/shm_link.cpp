@@ -38,7 +38,7 @@ namespace bip = boost::interprocess;
 
 constexpr uint64_t kControlMagic = 0x31434e4552443a43ull;  // "C:DRENC1"
 constexpr uint64_t kDataMagic = 0x31444e4552443a44ull;     // "D:DREND1"
-constexpr int kMaxSlots = 16;
+constexpr int kMaxSlots = static_cast<int>(kMaxParticipants);
 constexpr auto kBeatInterval = std::chrono::milliseconds(100);
 constexpr auto kSpin = std::chrono::microseconds(50);
 constexpr auto kCheckEvery = std::chrono::milliseconds(5);

@@ -127,6 +127,7 @@ class WindowLoop {
         dump_(std::getenv("DRENCH_DUMP_WINDOW_INPUT")) {
     CouplingParams coupling = s.coupling;
     coupling.report_contacts = s.wetting.has_value();
+    coupling.report_reactions = s.scheme.implicit;
     coupler_.emplace(coupling);
     std::vector<tr::Role> roles;
     std::vector<char> repeats;

@@ -1160,5 +1160,34 @@ TEST(CouplerEnergy, a_moving_plate_does_the_work_it_reports) {
   EXPECT_LE(0.5 * m * w.v[1][0].squaredNorm(), w.result.stats.kinematic_work);
 }
 
+// Reactions (implicit coupling reads them): the impulses the particles put on points of inverse mass 0 sum
+// to minus the particles' own momentum change, on the static crumpled sheet; without report_reactions none.
+TEST(CouplerReactions, points_of_zero_inverse_mass_receive_what_the_particles_lose) {
+  const Scene s = random_scene(21, false, 1000);
+  for (bool report : {true, false}) {
+    CouplingParams p = params();
+    p.report_reactions = report;
+    Coupler c(p);
+    const Window w = run_window(c, s);
+    ASSERT_GT(w.result.stats.impacts, 10) << "the case must hit";
+    Vec3 lost = Vec3::Zero(), received = Vec3::Zero();
+    double size = 0;
+    for (size_t i = 0; i < s[0].x0.size(); ++i) {
+      const Vec3 dp = (w.v[0][i] - (s[0].x1[i] - s[0].x0[i]) / kDt) / s[0].w[i];
+      lost -= dp;
+      size += dp.norm();
+    }
+    for (const auto& body : w.result.reactions)
+      for (const Reaction& r : body) received += r.impulse;
+    if (report) {
+      EXPECT_TRUE(w.result.reactions[0].empty()) << "the particles have mass";
+      EXPECT_FALSE(w.result.reactions[1].empty());
+      EXPECT_LE((received - lost).norm(), 1e-12 * size);
+    } else {
+      EXPECT_EQ(received.norm(), 0.0);
+    }
+  }
+}
+
 }  // namespace
 }  // namespace drench

@@ -106,9 +106,10 @@ void Coupler::apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse) 
   // Points of inverse mass 0 that move (a moving mesh) do work on the others: force times their velocity.
   v_[p] += w_[p] * impulse;
   Vec3 free_share = w_[p] > 0 ? impulse : Vec3::Zero();
+  const bool react = params_.report_reactions;
   if (!(w_[p] > 0)) {
     kinematic_work_ -= impulse.dot(v_[p]);
-    reaction_[p] += impulse;
+    if (react) reaction_[p] += impulse;
   }
   for (int i = 0; i < 3; ++i) {
     v_[t[i]] -= (b[i] * w_[t[i]]) * impulse;
@@ -116,7 +117,7 @@ void Coupler::apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse) 
       free_share -= b[i] * impulse;
     } else {
       kinematic_work_ += b[i] * impulse.dot(v_[t[i]]);
-      reaction_[t[i]] -= b[i] * impulse;
+      if (react) reaction_[t[i]] -= b[i] * impulse;
     }
   }
   external_impulse_ += free_share;  // momentum that points of zero inverse mass put in
@@ -468,7 +469,8 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
           if (w_[i] > 0) v_[i] = r.velocity(x0_[i]);
         const Vec3 given = momentum() - before;
         external_impulse_ += given;
-        for (int i : pinned) reaction_[i] -= given / static_cast<double>(pinned.size());
+        if (params_.report_reactions)
+          for (int i : pinned) reaction_[i] -= given / static_cast<double>(pinned.size());
         // The work of the zone's kinematic points: exact for a common translation, with their mean velocity
         // otherwise.
         Vec3 u_mean = Vec3::Zero();
@@ -523,7 +525,7 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
       for (size_t i = 0; i < body.x0.size(); ++i) particles_.push_back(off + static_cast<int>(i));
   }
   v_in_ = v_;
-  reaction_.assign(x0_.size(), Vec3::Zero());
+  if (params_.report_reactions) reaction_.assign(x0_.size(), Vec3::Zero());
   changed_in_pass_.assign(x0_.size(), 0);
   pass_ = 0;
 
@@ -593,9 +595,10 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
     if (v_[i] != v_in_[i])
       result.corrections[body_of_[i]].push_back({static_cast<int>(i) - offset_[body_of_[i]], v_[i]});
   result.reactions.resize(bodies.size());
-  for (size_t i = 0; i < v_.size(); ++i)
-    if (reaction_[i] != Vec3::Zero())
-      result.reactions[body_of_[i]].push_back({static_cast<int>(i) - offset_[body_of_[i]], reaction_[i]});
+  if (params_.report_reactions)
+    for (size_t i = 0; i < v_.size(); ++i)
+      if (reaction_[i] != Vec3::Zero())
+        result.reactions[body_of_[i]].push_back({static_cast<int>(i) - offset_[body_of_[i]], reaction_[i]});
   return result;
 }
 

@@ -34,6 +34,7 @@ struct CouplingParams {
   double separation = 0.1;
   double spring_cap = 0.1;  // Bridson's cap: one window's elastic impulse opens at most this * overlap
   bool report_contacts = false;  // fill CouplingResult::contacts (wetting needs them); off costs nothing
+  bool report_reactions = false;  // fill CouplingResult::reactions (implicit coupling); off costs nothing
 };
 
 // One participant's state for a window: start positions, candidate end positions (what its solver
@@ -91,7 +92,8 @@ struct Reaction {
 
 struct CouplingResult {
   std::vector<std::vector<Correction>> corrections;  // per body, only the points whose velocity changed
-  std::vector<std::vector<Reaction>> reactions;      // per body, only points of inverse mass 0 that got one
+  std::vector<std::vector<Reaction>> reactions;      // with report_reactions: per body, points of inverse
+                                                     // mass 0 that got an impulse
   CouplingStats stats;
   std::vector<ContactRecord> contacts;  // with CouplingParams::report_contacts: proximity pairs, then CCD hits
 };

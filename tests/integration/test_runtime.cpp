@@ -524,17 +524,24 @@ std::vector<Peer> three_steady_peers() {
   return peers;
 }
 
+// Starts the three steady peers on a 3000-window scene; true once the fluid is past window 5 (the session
+// the hostile tests below tamper with).
+bool start_steady(const Session& s, std::unique_ptr<Child>& daemon, std::vector<std::unique_ptr<Child>>& kids) {
+  const auto peers = three_steady_peers();
+  daemon = s.daemon(s.scene(peers, 3000));
+  for (const Peer& p : peers) kids.push_back(s.participant(p));
+  return kids[0]->wait_for_log("window 5\n", 20s);
+}
+
 // capacity + 2^61 makes 24 * capacity wrap to the old layout, so a huge count passed `count <= capacity`
 // and the daemon read far past the mapping (SIGSEGV). Stopping the daemon keeps the fluid from rewriting
 // count before the daemon reads it.
 TEST(FaultShm, a_capacity_that_wraps_the_layout_aborts_the_session_with_exit_2_naming_the_field) {
   Watchdog dog(60s, "capacity wrap");
   Session s("shm", "capacity");
-  const auto peers = three_steady_peers();
-  auto daemon = s.daemon(s.scene(peers, 3000));
+  std::unique_ptr<Child> daemon;
   std::vector<std::unique_ptr<Child>> kids;
-  for (const Peer& p : peers) kids.push_back(s.participant(p));
-  ASSERT_TRUE(kids[0]->wait_for_log("window 5\n", 20s)) << kids[0]->log();
+  ASSERT_TRUE(start_steady(s, daemon, kids)) << kids[0]->log();
   Hostile h(fluid_segment(s.session()));
   ASSERT_TRUE(h) << "no fluid data segment";
   daemon->signal(SIGSTOP);
@@ -582,11 +589,9 @@ TEST(FaultShm, a_participant_checks_its_header_before_it_reads_corrections) {
 TEST(FaultShm, a_data_segment_truncated_mid_run_ends_the_session_without_sigbus) {
   Watchdog dog(60s, "truncate");
   Session s("shm", "truncate");
-  const auto peers = three_steady_peers();
-  auto daemon = s.daemon(s.scene(peers, 3000));
+  std::unique_ptr<Child> daemon;
   std::vector<std::unique_ptr<Child>> kids;
-  for (const Peer& p : peers) kids.push_back(s.participant(p));
-  ASSERT_TRUE(kids[0]->wait_for_log("window 5\n", 20s)) << kids[0]->log();
+  ASSERT_TRUE(start_steady(s, daemon, kids)) << kids[0]->log();
   const std::string seg = fluid_segment(s.session());
   ASSERT_FALSE(seg.empty());
   ASSERT_EQ(truncate(("/dev/shm/" + seg).c_str(), 4096), 0);
@@ -597,11 +602,9 @@ TEST(FaultShm, a_data_segment_truncated_mid_run_ends_the_session_without_sigbus)
 TEST(FaultShm, random_bytes_in_the_control_segment_end_every_process_within_5s) {
   Watchdog dog(60s, "random control");
   Session s("shm", "random");
-  const auto peers = three_steady_peers();
-  auto daemon = s.daemon(s.scene(peers, 3000));
+  std::unique_ptr<Child> daemon;
   std::vector<std::unique_ptr<Child>> kids;
-  for (const Peer& p : peers) kids.push_back(s.participant(p));
-  ASSERT_TRUE(kids[0]->wait_for_log("window 5\n", 20s)) << kids[0]->log();
+  ASSERT_TRUE(start_steady(s, daemon, kids)) << kids[0]->log();
   {
     Hostile control("drench." + s.session());
     ASSERT_TRUE(control);

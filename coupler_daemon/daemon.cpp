@@ -149,10 +149,8 @@ class WindowLoop {
     for (size_t i = 0; i < n_; ++i) {
       const tr::StateView v = link_.gather(i);
       const auto t = Clock::now();
-      if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
-          !why.empty())
+      if (std::string why = take_state(i, k, v, implicit_->active() && implicit_->repeats(i)); !why.empty())
         return why;
-      take_state(i, v, implicit_->active() && implicit_->repeats(i));
       if (members_[i].declaration.role == tr::Role::fluid) particles += v.inv_mass.size();
       busy_ += seconds_since(t);
     }
@@ -172,8 +170,8 @@ class WindowLoop {
   std::string couple(long k, double& seconds) {
     seconds = 0;
     couple_once(seconds);
-    if (!implicit_->active() || implicit_->next(result_)) return finish_passes();
-    for (;;) {
+    if (!implicit_->active()) return {};
+    while (!implicit_->next(result_)) {
       for (size_t i = 0; i < n_; ++i) {
         if (!implicit_->repeats(i)) continue;
         wire_[i].clear();
@@ -185,21 +183,12 @@ class WindowLoop {
         link_.scatter(i, wire_[i], static_cast<uint32_t>(implicit_->pass()));
         const tr::StateView v = link_.gather(i);
         busy_ += seconds_since(t);
-        if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
-            !why.empty())
-          return why;
-        take_state(i, v, /*kinematic=*/true);
+        if (std::string why = take_state(i, k, v, /*kinematic=*/true); !why.empty()) return why;
       }
       couple_once(seconds);
-      if (implicit_->next(result_)) break;
     }
-    return finish_passes();
-  }
-
-  // The window's last pass is its result; the kinematic work of repeating bodies is theirs to book.
-  std::string finish_passes() {
-    if (implicit_->active())
-      result_.stats.kinematic_work -= implicit_->kinematic_work_of_repeating(result_, bodies_, dt_);
+    // The window's last pass is its result; the kinematic work of repeating bodies is theirs to book.
+    result_.stats.kinematic_work -= implicit_->kinematic_work_of_repeating(result_, bodies_, dt_);
     return {};
   }
 
@@ -244,8 +233,12 @@ class WindowLoop {
   const ImplicitIteration& implicit() const { return *implicit_; }
 
  private:
-  // Points bodies_[i] at member i's state; kinematic: coupled with inverse mass 0 (a repeat's pass).
-  void take_state(size_t i, const tr::StateView& v, bool kinematic = false) {
+  // Checks member i's state of window k and points bodies_[i] at it; kinematic: coupled with inverse mass 0
+  // (a repeating body). Returns why the state is bad (empty: good).
+  std::string take_state(size_t i, long k, const tr::StateView& v, bool kinematic) {
+    if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
+        !why.empty())
+      return why;
     const size_t points = v.inv_mass.size();
     bodies_[i].x0 = {reinterpret_cast<const Vec3*>(v.x0.data()), points};
     bodies_[i].x1 = {reinterpret_cast<const Vec3*>(v.x1.data()), points};
@@ -257,6 +250,7 @@ class WindowLoop {
     const auto& tris = members_[i].declaration.triangles;
     static_assert(sizeof(Tri) == sizeof(tris[0]));
     bodies_[i].triangles = {reinterpret_cast<const Tri*>(tris.data()), tris.size()};
+    return {};
   }
 
   void couple_once(double& seconds) {

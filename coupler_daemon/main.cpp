@@ -12,7 +12,8 @@ int main(int argc, char** argv) {
   std::string scene, summary, transport = "shm", session;
   int domain = 0;
   app.add_option("scene", scene, "scene file (JSON)")->required()->check(CLI::ExistingFile);
-  app.add_option("--set", o.overrides, "override a scene key: key.path=value (repeatable)");
+  app.add_option("--set", o.overrides, "override a scene key: key.path=value (repeatable)")
+      ->allow_extra_args(false);
   app.add_option("--transport", transport, "shm | dds")->check(CLI::IsMember({"shm", "dds"}))->capture_default_str();
   app.add_option("--session", session, "session name (default: the scene's name)");
   app.add_option("--domain", domain, "DDS domain id")->check(CLI::Range(0, 232))->capture_default_str();

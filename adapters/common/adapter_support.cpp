@@ -17,7 +17,8 @@ int run_adapter(int argc, char** argv, const std::string& solver, const std::fun
   app.add_option("scene", scene_file, "scene file (JSON)")->required()->check(CLI::ExistingFile);
   app.add_option("--participant", participant, "this participant's name in the scene")->required();
   app.add_option("--uri", uri, "transport URI (default: $DRENCH_TRANSPORT, else shm://<scene name>)");
-  app.add_option("--set", overrides, "override a scene key: key.path=value (repeatable)");
+  app.add_option("--set", overrides, "override a scene key: key.path=value (repeatable)")
+      ->allow_extra_args(false);
   app.add_option("--out", out, "output directory: frames/ and solvers/<name>.json");
   try {
     app.parse(argc, argv);

@@ -7,6 +7,7 @@
 
 #include <fstream>
 #include <map>
+#include <set>
 #include <nlohmann/json.hpp>
 #include <sstream>
 
@@ -167,6 +168,45 @@ void expect_refused(const RunDir& d, const std::vector<BadScene>& cases) {
         << c.name << " does not name the file: " << run.log();
     EXPECT_FALSE(fs::exists(out)) << c.name << ": something started";
   }
+}
+
+// The .vtk frames of `participant` in a run's frames/ folder, and those its .vtk.series lists.
+std::pair<std::set<std::string>, std::set<std::string>> frames_on_disk_and_listed(const fs::path& frames,
+                                                                               const std::string& participant) {
+  std::set<std::string> on_disk, listed;
+  for (const auto& e : fs::directory_iterator(frames)) {
+    const std::string n = e.path().filename();
+    if (n.rfind(participant + "_", 0) == 0 && e.path().extension() == ".vtk") on_disk.insert(n);
+  }
+  std::ifstream in(frames / (participant + ".vtk.series"));
+  const nlohmann::json series = nlohmann::json::parse(in);
+  for (const auto& f : series["files"]) listed.insert(f["name"].get<std::string>());
+  return {on_disk, listed};
+}
+
+// A rerun into a used output folder leaves only its own frames there (ParaView and a glob would otherwise
+// pick up the earlier run's last frames), keeps files that are not drench's, and --set before the scene
+// path takes one value (it used to swallow the path).
+TEST(DrenchRunOutput, a_rerun_into_a_used_folder_leaves_only_its_own_frames) {
+  Watchdog dog(120s, "rerun into a used folder");
+  RunDir d("rerun");
+  const fs::path scene = d.scene(small_scene()), out = d.dir / "o";
+  Child first({kBin + "/drench", "run", scene.string(), "--out", out.string(), "--quiet"}, d.dir / "first.log",
+              {"OMP_NUM_THREADS=1"});
+  ASSERT_EQ(first.wait_for(60s), 0) << first.log();
+  std::ofstream(out / "notes.txt") << "kept\n";
+  const auto [before, listed_before] = frames_on_disk_and_listed(out / "frames", "water");
+  Child second({kBin + "/drench", "run", "--set", "time.end=0.02", scene.string(), "--out", out.string()},
+               d.dir / "second.log", {"OMP_NUM_THREADS=1"});
+  ASSERT_EQ(second.wait_for(60s), 0) << second.log();
+  const auto [after, listed_after] = frames_on_disk_and_listed(out / "frames", "water");
+  EXPECT_GT(before.size(), after.size()) << "the first run must have written more frames (positive control)";
+  EXPECT_EQ(before, listed_before);
+  EXPECT_EQ(after, listed_after) << "frames of the earlier run were left beside the series";
+  EXPECT_NE(second.log().find("files of an earlier run"), std::string::npos) << second.log();
+  EXPECT_TRUE(fs::exists(out / "notes.txt"));
+  std::ifstream in(out / "summary.json");
+  EXPECT_NEAR(nlohmann::json::parse(in)["simulated_time"].get<double>(), 0.02, 1e-9);
 }
 
 TEST(DrenchRunBadInput, bad_scenes_are_refused_with_exit_2_before_anything_starts) {

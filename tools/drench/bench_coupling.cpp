@@ -188,7 +188,7 @@ int bench_coupling(const BenchCouplingOptions& o) {
         o.particles, sheet.triangles.size(), h, dt, to_string(params.ccd), to_string(params.slip),
         c["ms_per_window_median"].get<double>(), c["ms_per_window_p99"].get<double>(), ms("broadphase"),
         ms("repulsion"), ms("ccd"), ms("friction"), ms("failsafe"), leaks,
-        j["min_distance_over_thickness"].get<double>(), momentum_error, impacts, zones);
+        j["min_distance_over_thickness"].is_number() ? j["min_distance_over_thickness"].get<double>() : NAN, momentum_error, impacts, zones);
   } else if (o.json) {
     std::cout << j.dump(2) << "\n";
   } else {

@@ -94,7 +94,8 @@ int main(int argc, char** argv) {
       ->capture_default_str()
       ->check(CLI::IsMember({"shm", "dds"}));
   run->add_option("--out", run_opts.out, "output directory (default: the scene's output.dir)");
-  run->add_option("--set", run_opts.overrides, "override a scene key: key.path=value (repeatable)");
+  run->add_option("--set", run_opts.overrides, "override a scene key: key.path=value (repeatable)")
+      ->allow_extra_args(false);
   run->add_flag("--no-verify", [&](int64_t) { run_opts.verify = false; }, "skip the independent leak verifier");
   run->add_flag("--quiet", run_opts.quiet, "print errors only");
 
@@ -102,7 +103,8 @@ int main(int argc, char** argv) {
   auto* check = app.add_subcommand(
       "check", "drench run's validation alone: the scene, its meshes, the resource estimate");
   check->add_option("scene", check_opts.scene, "scene file (JSON)")->required()->check(CLI::ExistingFile);
-  check->add_option("--set", check_opts.overrides, "override a scene key: key.path=value (repeatable)");
+  check->add_option("--set", check_opts.overrides, "override a scene key: key.path=value (repeatable)")
+      ->allow_extra_args(false);
 
   drench::cli::RenderOptions render_opts;
   auto* render = app.add_subcommand("render", "a PNG picture of a frame of a run (particles by speed, cloth shaded)");

@@ -255,6 +255,21 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
   return e;
 }
 
+// An output directory used before would mix the earlier run's frames with this one's (ParaView's series
+// and a glob pick them up): the files drench run and its processes write there are removed first, every
+// file directly in frames/, surface/, solvers/ and logs/, and the summary. Anything else is left alone.
+// Returns how many files went; ec is set when one cannot be removed.
+long clear_earlier_run(const fs::path& out, std::error_code& ec) {
+  long removed = 0;
+  for (const char* sub : {"frames", "surface", "solvers", "logs"}) {
+    if (!fs::is_directory(out / sub)) continue;
+    for (const auto& e : fs::directory_iterator(out / sub, ec))
+      if (e.is_regular_file() && fs::remove(e.path(), ec)) ++removed;
+  }
+  for (const char* f : {"summary.json", "energy.csv"}) removed += fs::remove(out / f, ec) ? 1 : 0;
+  return removed;
+}
+
 }  // namespace
 
 int check_scene(const RunOptions& o) {
@@ -287,13 +302,15 @@ int run_scene(const RunOptions& o) {
   }
   const fs::path out = o.out.empty() ? s.output_dir : fs::absolute(o.out);
   std::error_code ec;
+  const long cleared = clear_earlier_run(out, ec);
   fs::create_directories(out / "logs", ec);
   fs::create_directories(out / "frames", ec);
   if (ec) {
     std::cerr << "drench run: cannot create the output directory " << out << ": " << ec.message() << "\n";
     return 2;
   }
-  fs::remove(out / "summary.json", ec);
+  if (cleared > 0 && !o.quiet)
+    std::cerr << "drench run: removed " << cleared << " files of an earlier run from " << out.string() << "\n";
 
   std::string session;
   for (char c : s.name) session += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';

@@ -43,9 +43,10 @@ double RunStats::percentile_ms(double q) const {
 nlohmann::json RunStats::json(double thickness) const {
   return {
       {"leaks", leaks_},
-      {"min_distance_over_thickness", std::isfinite(min_distance_) ? min_distance_ / thickness : 0.0},
+      // A figure with no value (nothing came near a mesh, nothing slid along one) is null, not 0.
+      {"min_distance_over_thickness", std::isfinite(min_distance_) ? nlohmann::json(min_distance_ / thickness) : nullptr},
       {"momentum_error", momentum_error_},
-      {"noslip_residual", tangential_before_ > 0 ? tangential_after_ / tangential_before_ : 0.0},
+      {"noslip_residual", tangential_before_ > 0 ? nlohmann::json(tangential_after_ / tangential_before_) : nullptr},
       {"coupling",
        {{"ms_per_window_median", percentile_ms(0.5)},
         {"ms_per_window_p99", percentile_ms(0.99)},

@@ -74,7 +74,7 @@ TEST(EnergyHardCases, plate_driven_through_a_pool_throws_nothing_and_lets_nothin
   ASSERT_TRUE(r.summary.is_object());
   EXPECT_EQ(r.summary["leaks"], 0);
   // Zero gravity: the bound is the plate's speed. 99 % of the particles stay within 3 times it and the
-  // collisions take energy out (the fastest particle: DISABLED_plate_..._fastest_particle below).
+  // collisions take energy out (the fastest particle: plate_..._fastest_particle below).
   EXPECT_LE(figure(r, "speed_bound_ratio_p99"), 3.0);
   EXPECT_LE(figure(r, "excess_relative_max"), 0.05);
   EXPECT_GT(r.summary["coupling"]["impacts"].get<long>() + r.summary["coupling"]["contacts"].get<long>(),
@@ -114,9 +114,10 @@ TEST(EnergyHardCases, plate_driven_through_a_pool_throws_nothing_and_lets_nothin
   fs::remove_all(r.out);
 }
 
-// Known failure: a few particles at the pool's free edges leave at 8x the plate's speed (32 m/s at Δt 0.005)
-// while the ledger shows energy going out overall (bench/results/energy.md).
-TEST(EnergyHardCases, DISABLED_plate_driven_through_a_pool_fastest_particle) {
+// The fastest particle of the pool against its bound (the plate's speed, zero gravity): at most 3 times it. It
+// was 8 times (32 m/s, a few particles at the pool's free edges) while the compression shift started at 1 %
+// (src/solvers/sph/README.md).
+TEST(EnergyHardCases, plate_driven_through_a_pool_fastest_particle) {
   Watchdog dog(200s, "plate through a pool, fastest particle");
   const RunResult r = drench_run("bench/energy/plate_pool.json", "energy_plate_max", {});
   ASSERT_TRUE(r.summary.is_object());

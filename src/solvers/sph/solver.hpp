@@ -57,7 +57,7 @@ struct Params {
   /// DFSPH: a compression at the step's start larger than this (relative) is removed by displacing the
   /// particles instead of by their velocities (README.md); only the part below it is the velocities' to
   /// remove. Bulk flow stays far below it; >= 1 turns it off.
-  double shift_threshold = 0.01;
+  double shift_threshold = 0.001;
   double cfl = 0.4;         ///< sub-step dt <= cfl * spacing / (largest particle speed)
   double max_dt = 0.001;    ///< largest sub-step (s), also for fluid at rest
   double min_dt = 1e-6;     ///< smallest sub-step (s); a step that would need less is reported (cfl_limited)

@@ -9,7 +9,7 @@ set(CMAKE_LIBRARY_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 set(CMAKE_ARCHIVE_OUTPUT_DIRECTORY ${CMAKE_BINARY_DIR}/lib)
 
 # Install layout (cmake --install BUILD --prefix P): P/bin, P/lib (libdrench.so, cmake/drench, pkgconfig),
-# P/include/drench, P/share/drench (the loopback DDS configuration and examples/). Installed binaries find
+# P/include/drench, P/share/drench (the DDS configurations and examples/). Installed binaries find
 # libdrench.so and the data relative to their own location, so a prefix can be moved as a whole. The build
 # tree has the same shape: build/bin next to build/share/drench.
 include(GNUInstallDirs)
@@ -17,7 +17,7 @@ set(CMAKE_INSTALL_RPATH "$ORIGIN/../${CMAKE_INSTALL_LIBDIR}")
 file(RELATIVE_PATH DRENCH_DATA_DIR_FROM_BIN /p/${CMAKE_INSTALL_BINDIR} /p/${CMAKE_INSTALL_DATADIR}/drench)
 configure_file(examples/cyclonedds-loopback.xml
                ${CMAKE_RUNTIME_OUTPUT_DIRECTORY}/${DRENCH_DATA_DIR_FROM_BIN}/cyclonedds-loopback.xml COPYONLY)
-install(FILES examples/cyclonedds-loopback.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/drench COMPONENT runtime)
+install(FILES examples/cyclonedds-loopback.xml examples/cyclonedds-multihost.xml.in DESTINATION ${CMAKE_INSTALL_DATADIR}/drench COMPONENT runtime)
 install(DIRECTORY examples/ DESTINATION ${CMAKE_INSTALL_DATADIR}/drench/examples COMPONENT runtime
         PATTERN CMakeLists.txt EXCLUDE)
 

@@ -54,3 +54,10 @@ add_test(NAME dds_link_tests_in_a_loopback_only_network_namespace
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/in_loopback_namespace.sh $<TARGET_FILE:test_dds_link>)
 set_tests_properties(dds_tests_in_a_loopback_only_network_namespace dds_link_tests_in_a_loopback_only_network_namespace
   PROPERTIES LABELS "integration;fault" SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# A DDS session across three network namespaces (coupler, fluid, cloth) on a private veth subnet: the same
+# frames as on loopback, and a cut link ends the run within the liveliness lease (multihost_dds.sh).
+add_test(NAME dds_session_across_three_network_namespaces
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/multihost_dds.sh ${CMAKE_BINARY_DIR}/bin ${PROJECT_SOURCE_DIR})
+set_tests_properties(dds_session_across_three_network_namespaces
+  PROPERTIES LABELS "integration;fault" SKIP_RETURN_CODE 77 TIMEOUT 180)

@@ -20,8 +20,10 @@ src=${2:?usage: multihost_dds.sh BIN_DIR SOURCE_DIR}
 . "$src/tests/integration/multihost_net.sh"
 mh_check
 
-lease_ms=1000   # runtime.heartbeat_ms: the DDS liveliness lease of every writer
-margin_ms=2000  # beyond the lease, for the detection slice, the goodbye to the others and a loaded machine
+lease_ms=2000   # runtime.heartbeat_ms, the DDS liveliness lease of every writer (default 1 s: at a load of 11 on
+                # 2 cores one session in about 30 saw a busy peer's lease lapse)
+margin_ms=3000  # beyond the lease: the detection slice, the goodbye to the others, a loaded machine (2.4 s seen)
+# (the window timeout, 20 s, is far beyond the bound: only the lease can end the cut run in time)
 scene=$src/tests/integration/multihost_scene.json
 tag=drench-mh-$$
 hosts=(coupler fluid cloth)

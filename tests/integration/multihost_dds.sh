@@ -21,7 +21,7 @@ src=${2:?usage: multihost_dds.sh BIN_DIR SOURCE_DIR}
 mh_check
 
 lease_ms=2000   # runtime.heartbeat_ms, the DDS liveliness lease of every writer (default 1 s: at a load of 11 on
-                # 2 cores one session in about 30 saw a busy peer's lease lapse)
+                # 2 cores one session in about 40 saw a healthy peer's lease lapse)
 margin_ms=3000  # beyond the lease: the detection slice, the goodbye to the others, a loaded machine (2.4 s seen)
 # (the window timeout, 20 s, is far beyond the bound: only the lease can end the cut run in time)
 scene=$src/tests/integration/multihost_scene.json

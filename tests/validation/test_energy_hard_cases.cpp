@@ -43,7 +43,9 @@ TEST(EnergyHardCases, jet_onto_a_static_v_at_large_steps_stays_within_its_energy
     SCOPED_TRACE(std::string("dt = ") + dt);
     const RunResult r = v_shape(dt);
     EXPECT_LE(figure(r, "speed_bound_ratio_max"), 1.5);
-    EXPECT_LE(r.wall, 3 * small.wall + 2.0) << "no fail-safe storm at large steps";
+    // No fail-safe storm at large steps: counted, not timed (bench/energy.sh reports the wall times).
+    EXPECT_EQ(r.summary["coupling"]["failsafe_zones"].get<long>(), 0);
+    RecordProperty(std::string("wall_over_dt0.001_at_") + dt, std::to_string(r.wall / small.wall));
     fs::remove_all(r.out);
   }
   fs::remove_all(small.out);

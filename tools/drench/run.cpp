@@ -29,8 +29,7 @@
 #include "drench/scene/mesh_source.hpp"
 #include "drench/scene/scene.hpp"
 #include "drench/surface/reconstruct.hpp"
-
-extern char** environ;
+#include "process.hpp"
 
 namespace drench::cli {
 namespace {
@@ -43,105 +42,10 @@ extern "C" void on_interrupt(int) { g_interrupted = 1; }
 
 double since(Clock::time_point t) { return std::chrono::duration<double>(Clock::now() - t).count(); }
 
-fs::path own_bin_dir() {
-  std::error_code ec;
-  const fs::path exe = fs::read_symlink("/proc/self/exe", ec);
-  return ec ? fs::path(".") : exe.parent_path();
-}
-
 // The loopback-only Cyclone DDS configuration, next to the binaries: build/share/drench in the build tree,
 // PREFIX/share/drench when installed.
 fs::path loopback_dds_config() {
   return (own_bin_dir() / DRENCH_DATA_DIR_FROM_BIN / "cyclonedds-loopback.xml").lexically_normal();
-}
-
-// One child process with its output in a log file.
-struct Process {
-  std::string label;  // "drench-coupler", "participant 'water' (drench-sph)"
-  fs::path log;
-  pid_t pid = -1;
-  std::optional<int> status;  // exit code, or 128 + signal
-
-  // Children get their own process group, so a terminal's Ctrl-C reaches only drench run, which then
-  // stops them in order (daemon first, so that participants see a clean end of session). Each child also
-  // gets SIGTERM when drench run dies (PR_SET_PDEATHSIG): a killed launcher must not orphan its session.
-  // fork + exec rather than posix_spawn, which cannot set that; a CLOEXEC pipe brings exec's errno back.
-  void start(const std::vector<std::string>& argv) {
-    std::vector<char*> args;
-    for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
-    args.push_back(nullptr);
-    int report[2];
-    if (pipe2(report, O_CLOEXEC) != 0)
-      throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(errno));
-    const pid_t launcher = getpid();
-    pid = fork();
-    if (pid == 0) exec_child(args.data(), launcher, report[1]);  // never returns
-    const int fork_errno = errno;
-    close(report[1]);
-    int child_errno = 0;
-    const ssize_t got = pid < 0 ? 0 : read(report[0], &child_errno, sizeof child_errno);
-    close(report[0]);
-    if (pid < 0) throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(fork_errno));
-    if (got == sizeof child_errno) {
-      waitpid(pid, nullptr, 0);
-      pid = -1;
-      throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(child_errno));
-    }
-  }
-  // Between fork and exec: async-signal-safe calls only.
-  [[noreturn]] void exec_child(char* const* args, pid_t launcher, int report) const {
-    // drench run's own handler would swallow a SIGTERM that comes before exec: the default kills.
-    ::signal(SIGINT, SIG_DFL);
-    ::signal(SIGTERM, SIG_DFL);
-    setpgid(0, 0);
-    prctl(PR_SET_PDEATHSIG, SIGTERM);
-    if (getppid() != launcher) _exit(128 + SIGTERM);  // the launcher died before prctl took effect
-    const int in = open("/dev/null", O_RDONLY), out = open(log.c_str(), O_WRONLY | O_CREAT | O_TRUNC, 0644);
-    if (in < 0 || out < 0 || dup2(in, 0) < 0 || dup2(out, 1) < 0 || dup2(out, 2) < 0) {
-      const int e = errno;
-      (void)!write(report, &e, sizeof e);
-      _exit(127);
-    }
-    if (in > 2) close(in);
-    if (out > 2) close(out);
-    execve(args[0], args, environ);
-    const int e = errno;
-    (void)!write(report, &e, sizeof e);
-    _exit(127);
-  }
-  bool poll() {
-    if (status) return true;
-    int st = 0;
-    if (waitpid(pid, &st, WNOHANG) == pid) status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
-    return status.has_value();
-  }
-  void signal(int sig) const {
-    if (!status && pid > 0) kill(pid, sig);
-  }
-  std::string tail(size_t lines) const {
-    std::ifstream in(log);
-    std::vector<std::string> all;
-    for (std::string l; std::getline(in, l);) all.push_back(l);
-    std::string out;
-    for (size_t i = all.size() > lines ? all.size() - lines : 0; i < all.size(); ++i) out += "    " + all[i] + "\n";
-    return out;
-  }
-};
-
-// Stops every child still running: SIGTERM, then SIGKILL after `grace`.
-void stop_all(std::vector<Process>& ps, std::chrono::milliseconds grace) {
-  for (auto& p : ps) p.signal(SIGTERM);
-  const auto start = Clock::now();
-  for (;;) {
-    bool running = false;
-    for (auto& p : ps) running |= !p.poll();
-    if (!running) return;
-    if (Clock::now() - start > grace) break;
-    std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  }
-  for (auto& p : ps) p.signal(SIGKILL);
-  for (auto& p : ps)
-    while (!p.poll()) std::this_thread::sleep_for(std::chrono::milliseconds(2));
 }
 
 void remove_leftover_segments(const std::string& session) {

@@ -14,6 +14,7 @@
 
 #include "drench/io/frames.hpp"
 #include "drench/io/obj.hpp"
+#include "drench/io/text.hpp"
 
 namespace drench {
 namespace {
@@ -232,72 +233,10 @@ double estimate_spacing(const std::vector<Vec3>& p) {
 
 // ---- drawing -------------------------------------------------------------------------------------------
 
-using Rgb = std::array<uint8_t, 3>;
 constexpr Rgb kBackground = {255, 255, 255};
 constexpr Rgb kText = {40, 40, 48};
 constexpr std::array<double, 3> kClothDry = {178, 192, 218};  // light grey-blue
 constexpr std::array<double, 3> kClothWet = {62, 78, 118};    // the same cloth soaked
-
-// A 5 x 7 bitmap font for the digits and the few letters the caption and colour bar use.
-struct Glyph {
-  char c;
-  std::array<const char*, 7> rows;
-};
-constexpr Glyph kFont[] = {
-    {'0', {".###.", "#...#", "#..##", "#.#.#", "##..#", "#...#", ".###."}},
-    {'1', {"..#..", ".##..", "..#..", "..#..", "..#..", "..#..", ".###."}},
-    {'2', {".###.", "#...#", "....#", "...#.", "..#..", ".#...", "#####"}},
-    {'3', {"#####", "...#.", "..#..", "...#.", "....#", "#...#", ".###."}},
-    {'4', {"...#.", "..##.", ".#.#.", "#..#.", "#####", "...#.", "...#."}},
-    {'5', {"#####", "#....", "####.", "....#", "....#", "#...#", ".###."}},
-    {'6', {"..##.", ".#...", "#....", "####.", "#...#", "#...#", ".###."}},
-    {'7', {"#####", "....#", "...#.", "..#..", ".#...", ".#...", ".#..."}},
-    {'8', {".###.", "#...#", "#...#", ".###.", "#...#", "#...#", ".###."}},
-    {'9', {".###.", "#...#", "#...#", ".####", "....#", "...#.", ".##.."}},
-    {'.', {".....", ".....", ".....", ".....", ".....", ".##..", ".##.."}},
-    {'-', {".....", ".....", ".....", ".###.", ".....", ".....", "....."}},
-    {'+', {".....", "..#..", "..#..", "#####", "..#..", "..#..", "....."}},
-    {'/', {".....", "....#", "...#.", "..#..", ".#...", "#....", "....."}},
-    {'=', {".....", ".....", "#####", ".....", "#####", ".....", "....."}},
-    {'a', {".....", ".....", ".###.", "....#", ".####", "#...#", ".####"}},
-    {'d', {"....#", "....#", ".##.#", "#..##", "#...#", "#...#", ".####"}},
-    {'e', {".....", ".....", ".###.", "#...#", "#####", "#....", ".###."}},
-    {'f', {"..##.", ".#..#", ".#...", "###..", ".#...", ".#...", ".#..."}},
-    {'i', {"..#..", ".....", ".##..", "..#..", "..#..", "..#..", ".###."}},
-    {'m', {".....", ".....", "##.#.", "#.#.#", "#.#.#", "#...#", "#...#"}},
-    {'o', {".....", ".....", ".###.", "#...#", "#...#", "#...#", ".###."}},
-    {'p', {".....", ".....", "####.", "#...#", "####.", "#....", "#...."}},
-    {'r', {".....", ".....", "#.##.", "##..#", "#....", "#....", "#...."}},
-    {'s', {".....", ".....", ".####", "#....", ".###.", "....#", "####."}},
-    {'t', {".#...", ".#...", "###..", ".#...", ".#...", ".#..#", "..##."}},
-};
-constexpr int kGlyphAdvance = 6;  // columns per character, including the gap
-constexpr int kGlyphHeight = 7;
-
-int text_width(const std::string& s, int scale) {
-  return static_cast<int>(s.size()) * kGlyphAdvance * scale;
-}
-
-// Characters outside the font are left blank.
-void draw_text(RgbImage& img, int x, int y, const std::string& s, int scale, const Rgb& colour) {
-  for (char c : s) {
-    for (const Glyph& g : kFont) {
-      if (g.c != c) continue;
-      for (int r = 0; r < kGlyphHeight; ++r)
-        for (int col = 0; col < 5; ++col)
-          if (g.rows[r][col] == '#')
-            for (int dy = 0; dy < scale; ++dy)
-              for (int dx = 0; dx < scale; ++dx)
-                img.set(x + col * scale + dx, y + r * scale + dy, colour[0], colour[1], colour[2]);
-    }
-    x += kGlyphAdvance * scale;
-  }
-}
-
-void fill_rect(RgbImage& img, int x0, int y0, int x1, int y1, const Rgb& c) {
-  for (int y = y0; y < y1; ++y)
-    for (int x = x0; x < x1; ++x) img.set(x, y, c[0], c[1], c[2]);
-}
 
 std::string format_number(double x, const char* format) {
   char buf[32];

@@ -6,6 +6,7 @@
 #include "drench/version.h"
 #include "render.hpp"
 #include "run.hpp"
+#include "study.hpp"
 
 int main(int argc, char** argv) {
   CLI::App app{"drench: leak-free coupling of particle fluids and cloth"};
@@ -115,6 +116,18 @@ int main(int argc, char** argv) {
   render->add_option("--width", render_opts.width, "pixels")->capture_default_str();
   render->add_option("--height", render_opts.height, "pixels")->capture_default_str();
 
+  drench::cli::StudyOptions study_opts;
+  auto* study = app.add_subcommand("study", "a scene over a grid of settings against a reference: error against wall time");
+  study->add_option("scene", study_opts.scene, "scene file (JSON)")->required()->check(CLI::ExistingFile);
+  study->add_option("--vary", study_opts.vary, "key=v1,v2,...: a setting to vary (repeatable; the grid is every combination)")
+      ->required();
+  study->add_option("--reference", study_opts.reference,
+                    "key=value: the reference run (repeatable; default: the smallest varied time.dt halved)");
+  study->add_option("--set", study_opts.sets, "override a scene key in every run: key.path=value (repeatable)");
+  study->add_option("--out", study_opts.out, "output directory (default: the scene's output.dir/study)");
+  study->add_option("--jobs", study_opts.jobs, "runs at the same time")->capture_default_str()->check(CLI::Range(1, 64));
+  study->add_flag("--quiet", study_opts.quiet, "print errors and the final table only");
+
   try {
     app.parse(argc, argv);
   } catch (const CLI::ParseError& e) {
@@ -125,6 +138,7 @@ int main(int argc, char** argv) {
     if (*run) return drench::cli::run_scene(run_opts);
     if (*check) return drench::cli::check_scene(check_opts);
     if (*render) return drench::cli::render_command(render_opts);
+    if (*study) return drench::cli::study(study_opts);
     if (*ccd) return drench::cli::ccd_bench(ccd_files);
     if (*bench) return drench::cli::bench_coupling(bc);
     if (*rec) {

@@ -33,12 +33,18 @@ Decades fit(double lo, double hi) {
 }
 
 std::string decade_label(int k) {
-  if (k >= -2 && k <= 3) {
+  if (k >= -3 && k <= 3) {
     char buf[16];
     std::snprintf(buf, sizeof buf, "%g", std::pow(10.0, k));
     return buf;
   }
   return "1e" + std::to_string(k);
+}
+
+std::string tick_label(double v) {
+  char buf[16];
+  std::snprintf(buf, sizeof buf, "%.3g", v);
+  return buf;
 }
 
 // A line of `half`-pixel half width from (x0, y0) to (x1, y1).
@@ -58,19 +64,28 @@ struct Frame {
   double py(double y) const { return y1 - dy.at(y) * (y1 - y0); }
 };
 
+// Grid lines at 1..9 x 10^k, labels at the decades (and at 2 and 5 when the axis spans at most two decades).
 void draw_axes(RgbImage& img, const Frame& f, int font) {
-  for (int k = f.dx.lo; k <= f.dx.hi; ++k) {
-    const int x = static_cast<int>(std::lround(f.px(std::pow(10.0, k))));
-    fill_rect(img, x, f.y0, x + 1, f.y1, kGrid);
-    const std::string l = decade_label(k);
-    draw_text(img, x - text_width(l, font) / 2, f.y1 + 2 * font, l, font, kInk);
-  }
-  for (int k = f.dy.lo; k <= f.dy.hi; ++k) {
-    const int y = static_cast<int>(std::lround(f.py(std::pow(10.0, k))));
-    fill_rect(img, f.x0, y, f.x1, y + 1, kGrid);
-    const std::string l = decade_label(k);
-    draw_text(img, f.x0 - text_width(l, font) - 2 * font, y - kGlyphHeight * font / 2, l, font, kInk);
-  }
+  constexpr Rgb kMinor = {242, 242, 246};
+  const bool few_x = f.dx.hi - f.dx.lo <= 2, few_y = f.dy.hi - f.dy.lo <= 2;
+  for (int k = f.dx.lo; k <= f.dx.hi; ++k)
+    for (int m = 1; m <= (k < f.dx.hi ? 9 : 1); ++m) {
+      const double v = m * std::pow(10.0, k);
+      const int x = static_cast<int>(std::lround(f.px(v)));
+      fill_rect(img, x, f.y0, x + 1, f.y1, m == 1 ? kGrid : kMinor);
+      if (m != 1 && !(few_x && (m == 2 || m == 5))) continue;
+      const std::string l = m == 1 ? decade_label(k) : tick_label(v);
+      draw_text(img, x - text_width(l, font) / 2, f.y1 + 3 * font, l, font, kInk);
+    }
+  for (int k = f.dy.lo; k <= f.dy.hi; ++k)
+    for (int m = 1; m <= (k < f.dy.hi ? 9 : 1); ++m) {
+      const double v = m * std::pow(10.0, k);
+      const int y = static_cast<int>(std::lround(f.py(v)));
+      fill_rect(img, f.x0, y, f.x1, y + 1, m == 1 ? kGrid : kMinor);
+      if (m != 1 && !(few_y && (m == 2 || m == 5))) continue;
+      const std::string l = m == 1 ? decade_label(k) : tick_label(v);
+      draw_text(img, f.x0 - text_width(l, font) - 2 * font, y - kGlyphHeight * font / 2, l, font, kInk);
+    }
   fill_rect(img, f.x0, f.y0, f.x1 + 1, f.y0 + 1, kInk);
   fill_rect(img, f.x0, f.y1, f.x1 + 1, f.y1 + 1, kInk);
   fill_rect(img, f.x0, f.y0, f.x0 + 1, f.y1 + 1, kInk);

@@ -180,13 +180,15 @@ scene::Scene load_setting(const StudyOptions& o, const Values& values, std::vect
 // multiples of one interval (the scene's frame_every x Δt, rounded to a multiple of the largest Δt).
 std::vector<Setting> make_settings(const StudyOptions& o, const std::vector<Axis>& axes, const fs::path& out) {
   std::vector<Setting> all;
-  for (const Values& v : grid(axes)) all.push_back({folder_name(v), v, {}, {}, {}});
-  all.push_back({"reference", reference_values(axes, o.reference), {}, {}, {}});
-  double dt_max = 0;
-  for (Setting& s : all) {
-    s.scene = load_setting(o, s.values, s.overrides);
-    dt_max = std::max(dt_max, s.scene.time.dt);
+  for (const Values& v : grid(axes)) {
+    all.push_back({folder_name(v), v, {}, {}, {}});
+    all.back().scene = load_setting(o, v, all.back().overrides);  // every varied key checked first
   }
+  Setting ref{"reference", reference_values(axes, o.reference), {}, {}, {}};
+  ref.scene = load_setting(o, ref.values, ref.overrides);
+  all.push_back(std::move(ref));
+  double dt_max = 0;
+  for (const Setting& s : all) dt_max = std::max(dt_max, s.scene.time.dt);
   const scene::Scene base = scene::load_scene(o.scene, o.sets);
   const double interval = dt_max * std::max(1.0, std::round(base.time.frame_every * base.time.dt / dt_max));
   for (Setting& s : all) {

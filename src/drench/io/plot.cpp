@@ -140,7 +140,7 @@ RgbImage plot_loglog(const PlotSpec& spec, int width, int height) {
   const int font = std::max(1, std::min(width, height) / 300);
   RgbImage img(width, height);
   const int label_w = text_width("1e-10", font) + 4 * font, line = (kGlyphHeight + 4) * font;
-  Frame f{label_w + 2 * font, 3 * line, width - 4 * font, height - 3 * line, fit(xlo, xhi), fit(ylo, yhi)};
+  Frame f{label_w + 2 * font, 3 * line, width - label_w / 2 - 2 * font, height - 3 * line, fit(xlo, xhi), fit(ylo, yhi)};
   draw_text(img, f.x0, font * 2, spec.title, font, kInk);
   draw_text(img, 2 * font, 2 * font + line, spec.y_label, font, kInk);
   draw_text(img, (f.x0 + f.x1 - text_width(spec.x_label, font)) / 2, height - line, spec.x_label, font, kInk);

@@ -152,7 +152,7 @@ RgbImage plot_loglog(const PlotSpec& spec, int width, int height) {
   }
   for (std::size_t i = 0; i < spec.series.size(); ++i)
     draw_series(img, f, spec.series[i], kPalette[i % std::size(kPalette)], font);
-  draw_legend(img, f, spec.series, font);
+  if (spec.legend) draw_legend(img, f, spec.series, font);
   return img;
 }
 

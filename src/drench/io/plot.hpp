@@ -17,6 +17,7 @@ struct PlotSeries {
 struct PlotSpec {
   std::string title, x_label, y_label;
   std::vector<PlotSeries> series;
+  bool legend = true;  // a legend box in the top-right corner of the plot area
 };
 
 // Draws the series on log-log axes fitted to whole decades around every positive, finite point (points with

@@ -1,7 +1,8 @@
 // `drench study` end to end: a grid of time steps against a reference run of a small drop falling over a
 // pinned cloth (the drop does not reach the cloth: a smooth case), each run a real `drench run`. Outputs
 // with every key, errors that shrink with the time step, zero error for a copy of the reference and exactly
-// the offset for a translated copy, resume, and bad --vary keys refused. Each test under a watchdog.
+// the offset for a translated copy, the fluid's free-fall lag where Euler's error is known, resume, and bad
+// --vary keys refused. Each test under a watchdog.
 #include <gtest/gtest.h>
 #include <sys/stat.h>
 
@@ -161,6 +162,15 @@ TEST(Study, errors_shrink_as_the_time_step_shrinks_at_first_order_on_a_smooth_ca
       EXPECT_GT(slope.get<double>(), 0.5) << m;
       EXPECT_LT(slope.get<double>(), 2.0) << m;
     }
+  }
+  // The drop falls freely: the fluid solver steps at min(window, 1 ms) (sph max_dt) with symplectic Euler,
+  // whose height after time t trails the exact one by |g| t h / 2, so every run (1 ms sub-steps) is off the
+  // reference (0.5 ms) by |g| t (0.001 - 0.0005) / 2 at the last frame compared, t = 0.072 s.
+  for (const json& r : st["runs"]) {
+    const double t = r["errors"]["t_max"];
+    EXPECT_NEAR(t, 0.072, 1e-12);
+    EXPECT_NEAR(r["errors"]["fluid_centroid"].get<double>(), 9.81 * t * (0.001 - 0.0005) / 2, 1e-9) << r["name"];
+    EXPECT_NEAR(r["errors"]["fluid_front"].get<double>(), 9.81 * t * (0.001 - 0.0005) / 2, 1e-9) << r["name"];
   }
   // The reference's own halving difference is the error of the run at twice its step.
   const json& halving = st["reference"]["halving"];

@@ -260,7 +260,7 @@ void print_progress(const std::vector<Setting>& all, const std::vector<std::pair
   char line[240];
   std::snprintf(line, sizeof line, "study: %ld/%zu runs done, %zu running, windows %ld/%ld, %.1f windows/s, ETA %s",
                 finished, all.size(), running.size(), windows, pr.windows_total, rate,
-                format_seconds(rate > 0 ? (pr.windows_total - windows) / rate : NAN).c_str());
+                format_seconds(windows >= pr.windows_total ? 0.0 : rate > 0 ? (pr.windows_total - windows) / rate : NAN).c_str());
   if (tty) std::cerr << "\r" << line << "\033[K" << std::flush;
   else std::cerr << line << "\n";
 }
@@ -499,20 +499,27 @@ void write_png_plot(const fs::path& file, const json& st, const std::vector<Sett
   write_png(file, plot_loglog(spec, 900, 600));
 }
 
+std::string figure(const json& j) {
+  if (!j.is_number()) return "-";
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", j.get<double>());
+  return buf;
+}
+
 void print_table(const json& st, const fs::path& out) {
-  const std::string m = plotted_measure(st);
-  std::printf("%-40s %10s %6s %14s %14s\n", "run", "wall s", "leaks", m == "fluid_centroid" ? "centroid m" : "rms / sag", "max m");
-  for (const json& r : st["runs"]) {
-    const json e = r["errors"];
-    auto num = [](const json& j) { return j.is_number() ? j.get<double>() : NAN; };
-    std::printf("%-40s %10.2f %6s %14.4g %14.4g\n", r["name"].get<std::string>().c_str(), num(r["wall_seconds"]),
-                cell(r["leaks"]).c_str(), e.is_object() ? num(e[m]) : NAN,
-                e.is_object() ? num(e[m == "fluid_centroid" ? "fluid_front" : "cloth_displacement_max"]) : NAN);
+  std::printf("%-28s %9s %6s %10s %10s %12s %12s\n", "run", "wall s", "leaks", "rms/sag", "max/sag", "centroid m",
+              "front m");
+  json rows = st["runs"];
+  rows.push_back(st["reference"]);
+  for (const json& r : rows) {
+    const json e = r.value("errors", json());
+    auto err = [&](const char* k) { return figure(e.is_object() ? e.value(k, json()) : json()); };
+    std::printf("%-28s %9s %6s %10s %10s %12s %12s\n", r["name"].get<std::string>().c_str(),
+                figure(r["wall_seconds"]).c_str(), cell(r["leaks"]).c_str(), err("cloth_displacement_rms_relative").c_str(),
+                err("cloth_displacement_max_relative").c_str(), err("fluid_centroid").c_str(), err("fluid_front").c_str());
   }
-  std::printf("reference %s: %.2f s, sag %s m\n", st["reference"]["name"].get<std::string>().c_str(),
-              st["reference"]["wall_seconds"].is_number() ? st["reference"]["wall_seconds"].get<double>() : NAN,
-              cell(st["reference"]["scales"]["sag"]).c_str());
-  std::printf("wrote %s, study.csv, study.png\n", (out / "study.json").string().c_str());
+  std::printf("reference sag %s m; wrote %s, study.csv, study.png\n", figure(st["reference"]["scales"]["sag"]).c_str(),
+              (out / "study.json").string().c_str());
 }
 
 std::vector<Setting> prepare(const StudyOptions& o, std::vector<Axis>& axes, fs::path& out) {

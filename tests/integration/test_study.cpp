@@ -269,6 +269,22 @@ TEST(Study, a_second_study_skips_finished_settings_and_reruns_only_what_is_missi
   expect_no_segments();
 }
 
+TEST(Study, a_reference_that_names_another_key_still_takes_half_the_smallest_time_step) {
+  Watchdog dog(60s, "drench study, reference of two keys");
+  StudyDir d("twokeys");
+  std::string log;
+  ASSERT_EQ(d.study({"--vary", "time.dt=0.004", "--vary", "coupling.thickness=0.002,0.003", "--reference",
+                     "coupling.thickness=0.0025", "--set", "time.end=0.024"},
+                    log),
+            0)
+      << log;
+  const json st = d.study_json();
+  EXPECT_EQ(st["reference"]["settings"], json::parse(R"({"time.dt": 0.002, "coupling.thickness": 0.0025})"));
+  EXPECT_EQ(st["runs"].size(), 2u);
+  EXPECT_TRUE(st["reference"]["halving"].is_null());  // the run at 0.004 has another thickness
+  EXPECT_TRUE(st["reference"].contains("halving_note"));
+}
+
 TEST(Study, bad_vary_keys_and_values_give_exit_2_naming_them_before_anything_runs) {
   Watchdog dog(30s, "drench study, bad input");
   StudyDir d("bad");

@@ -134,8 +134,9 @@ std::vector<Values> grid(const std::vector<Axis>& axes) {
   return out;
 }
 
-// The reference's values: --reference, then each varied key it does not name at its first value; without
-// --reference, the smallest varied time.dt halved.
+// The reference's values: --reference; a varied time.dt it does not name at the smallest varied value
+// halved, every other varied key it does not name at its first value. Without --reference, time.dt must be
+// varied.
 Values reference_values(const std::vector<Axis>& axes, const std::vector<std::string>& given) {
   Values ref;
   for (const auto& r : given) {
@@ -146,19 +147,22 @@ Values reference_values(const std::vector<Axis>& axes, const std::vector<std::st
   auto named = [&](const std::string& k) {
     return std::any_of(ref.begin(), ref.end(), [&](const auto& kv) { return kv.first == k; });
   };
-  if (given.empty()) {
-    const auto dt = std::find_if(axes.begin(), axes.end(), [](const Axis& a) { return a.key == "time.dt"; });
-    if (dt == axes.end()) throw BadInput("--reference key=value is required when time.dt is not varied");
+  const auto dt = std::find_if(axes.begin(), axes.end(), [](const Axis& a) { return a.key == "time.dt"; });
+  if (given.empty() && dt == axes.end()) throw BadInput("--reference key=value is required when time.dt is not varied");
+  for (const Axis& a : axes) {
+    if (named(a.key)) continue;
+    if (a.key != "time.dt") {
+      ref.emplace_back(a.key, a.values.front());
+      continue;
+    }
     double smallest = INFINITY;
-    for (const auto& v : dt->values) {
+    for (const auto& v : a.values) {
       const json j = value_json(v);
       if (!j.is_number()) throw BadInput("--vary time.dt: '" + v + "' is not a number");
       smallest = std::min(smallest, j.get<double>());
     }
     ref.emplace_back("time.dt", shortest(smallest / 2));
   }
-  for (const Axis& a : axes)
-    if (!named(a.key)) ref.emplace_back(a.key, a.values.front());
   return ref;
 }
 
@@ -507,14 +511,16 @@ std::string figure(const json& j) {
 }
 
 void print_table(const json& st, const fs::path& out) {
-  std::printf("%-28s %9s %6s %10s %10s %12s %12s\n", "run", "wall s", "leaks", "rms/sag", "max/sag", "centroid m",
-              "front m");
   json rows = st["runs"];
   rows.push_back(st["reference"]);
+  int width = 12;
+  for (const json& r : rows) width = std::max(width, static_cast<int>(r["name"].get<std::string>().size()));
+  std::printf("%-*s %9s %6s %10s %10s %12s %12s\n", width, "run", "wall s", "leaks", "rms/sag", "max/sag",
+              "centroid m", "front m");
   for (const json& r : rows) {
     const json e = r.value("errors", json());
     auto err = [&](const char* k) { return figure(e.is_object() ? e.value(k, json()) : json()); };
-    std::printf("%-28s %9s %6s %10s %10s %12s %12s\n", r["name"].get<std::string>().c_str(),
+    std::printf("%-*s %9s %6s %10s %10s %12s %12s\n", width, r["name"].get<std::string>().c_str(),
                 figure(r["wall_seconds"]).c_str(), cell(r["leaks"]).c_str(), err("cloth_displacement_rms_relative").c_str(),
                 err("cloth_displacement_max_relative").c_str(), err("fluid_centroid").c_str(), err("fluid_front").c_str());
   }

@@ -22,9 +22,9 @@ using nlohmann::json;
 const std::string kBin = DRENCH_BIN_DIR;
 
 // 64 particles in free fall 2 cm above a 10 x 10 cloth pinned at its corners, which sags under gravity.
-json drop_scene() {
-  return json::parse(R"({
-    "name": "study_drop",
+json drop_scene(const std::string& name) {
+  json j = json::parse(R"({
+    "name": "",
     "time": { "dt": 0.002, "end": 0.08, "frame_every": 5 },
     "coupling": { "thickness": 0.002 },
     "participants": [
@@ -35,6 +35,8 @@ json drop_scene() {
         "pinned": "corners" }
     ]
   })");
+  j["name"] = name;
+  return j;
 }
 
 struct StudyDir {
@@ -43,11 +45,13 @@ struct StudyDir {
     dir = fs::temp_directory_path() / ("drench_study_" + std::to_string(getpid()) + "_" + name);
     fs::remove_all(dir);
     fs::create_directories(dir);
-    std::ofstream(dir / "scene.json") << drop_scene().dump(2);
+    std::ofstream(dir / "scene.json") << drop_scene(scene_name()).dump(2);
   }
   ~StudyDir() {
     if (!::testing::Test::HasFailure()) fs::remove_all(dir);
   }
+  // The scene's name, so the shared-memory sessions of its runs ("<name>-<pid>"), are this test's own.
+  std::string scene_name() const { return "study_" + dir.filename().string().substr(std::string("drench_study_").size()); }
   fs::path scene() const { return dir / "scene.json"; }
   fs::path out() const { return dir / "study"; }
   // Runs `drench study scene.json ARGS --out study`; returns the exit code, the output in `log`.
@@ -89,10 +93,10 @@ std::pair<uint32_t, uint32_t> png_size(const fs::path& f) {
   return {be32(16), be32(20)};
 }
 
-// No shared-memory segment of any run of this scene is left behind.
-void expect_no_segments() {
+// No shared-memory segment of any run of this study's scene is left behind.
+void expect_no_segments(const StudyDir& d) {
   for (const auto& e : fs::directory_iterator("/dev/shm"))
-    EXPECT_NE(e.path().filename().string().rfind("drench.study_drop-", 0), 0u) << e.path();
+    EXPECT_NE(e.path().filename().string().rfind("drench." + d.scene_name() + "-", 0), 0u) << e.path();
 }
 
 TEST(Study, three_settings_and_a_reference_write_study_json_csv_and_png_with_every_key) {
@@ -100,13 +104,19 @@ TEST(Study, three_settings_and_a_reference_write_study_json_csv_and_png_with_eve
   StudyDir d("keys");
   std::string log;
   ASSERT_EQ(d.study({"--vary", "time.dt=0.004,0.002,0.001"}, log), 0) << log;
-  expect_no_segments();
+  expect_no_segments(d);
   const json st = d.study_json();
-  for (const char* k : {"scene", "scene_file", "varied", "measures", "runs", "reference", "order", "frame_interval"})
+  for (const char* k :
+       {"scene", "scene_file", "varied", "measures", "runs", "reference", "order", "frame_interval"})
     EXPECT_TRUE(st.contains(k)) << "study.json lacks '" << k << "'";
-  const std::vector<std::string> measures = {
-      "cloth_displacement_rms", "cloth_displacement_max", "cloth_displacement_rms_relative",
-      "cloth_displacement_max_relative", "cloth_momentum", "cloth_momentum_relative", "fluid_centroid", "fluid_front"};
+  const std::vector<std::string> measures = {"cloth_displacement_rms",
+                                             "cloth_displacement_max",
+                                             "cloth_displacement_rms_relative",
+                                             "cloth_displacement_max_relative",
+                                             "cloth_momentum",
+                                             "cloth_momentum_relative",
+                                             "fluid_centroid",
+                                             "fluid_front"};
   for (const auto& m : measures) {
     EXPECT_TRUE(st["measures"][m].contains("compares")) << m;
     EXPECT_TRUE(st["measures"][m].contains("units")) << m;
@@ -134,8 +144,9 @@ TEST(Study, three_settings_and_a_reference_write_study_json_csv_and_png_with_eve
   std::ifstream csv(d.out() / "study.csv");
   std::string header, line;
   std::getline(csv, header);
-  for (const std::string col : {"name", "time.dt", "wall_seconds", "leaks", "min_distance_over_thickness",
-                                "cloth_displacement_rms", "fluid_front", "speed_bound_ratio_max", "cloth_stretch_max"})
+  for (const std::string col :
+       {"name", "time.dt", "wall_seconds", "leaks", "min_distance_over_thickness", "cloth_displacement_rms",
+        "fluid_front", "speed_bound_ratio_max", "cloth_stretch_max"})
     EXPECT_NE(("," + header + ",").find("," + col + ","), std::string::npos) << "study.csv lacks " << col;
   int rows = 0;
   while (std::getline(csv, line)) ++rows;
@@ -152,7 +163,8 @@ TEST(Study, errors_shrink_as_the_time_step_shrinks_at_first_order_on_a_smooth_ca
   ASSERT_EQ(d.study({"--vary", "time.dt=0.004,0.002,0.001"}, log), 0) << log;
   const json st = d.study_json();
   for (const char* m : {"cloth_displacement_rms", "cloth_displacement_max", "cloth_momentum"}) {
-    const double e4 = run_named(st, "time.dt=0.004")["errors"][m], e2 = run_named(st, "time.dt=0.002")["errors"][m],
+    const double e4 = run_named(st, "time.dt=0.004")["errors"][m],
+                 e2 = run_named(st, "time.dt=0.002")["errors"][m],
                  e1 = run_named(st, "time.dt=0.001")["errors"][m];
     EXPECT_GT(e4, e2) << m;
     EXPECT_GT(e2, e1) << m;
@@ -169,7 +181,8 @@ TEST(Study, errors_shrink_as_the_time_step_shrinks_at_first_order_on_a_smooth_ca
   for (const json& r : st["runs"]) {
     const double t = r["errors"]["t_max"];
     EXPECT_NEAR(t, 0.072, 1e-12);
-    EXPECT_NEAR(r["errors"]["fluid_centroid"].get<double>(), 9.81 * t * (0.001 - 0.0005) / 2, 1e-9) << r["name"];
+    EXPECT_NEAR(r["errors"]["fluid_centroid"].get<double>(), 9.81 * t * (0.001 - 0.0005) / 2, 1e-9)
+        << r["name"];
     EXPECT_NEAR(r["errors"]["fluid_front"].get<double>(), 9.81 * t * (0.001 - 0.0005) / 2, 1e-9) << r["name"];
   }
   // The reference's own halving difference is the error of the run at twice its step.
@@ -210,13 +223,15 @@ TEST(Study, a_copy_of_the_reference_gives_zero_error_and_a_translated_copy_exact
   ASSERT_EQ(d.study({"--vary", "time.dt=0.002,0.004", "--reference", "time.dt=0.002"}, log), 0) << log;
   json st = d.study_json();
   const json same = run_named(st, "time.dt=0.002")["errors"];
-  for (const char* m : {"cloth_displacement_rms", "cloth_displacement_max", "cloth_momentum", "fluid_centroid", "fluid_front"})
+  for (const char* m : {"cloth_displacement_rms", "cloth_displacement_max", "cloth_momentum",
+                        "fluid_centroid", "fluid_front"})
     EXPECT_EQ(same[m], 0.0) << m;
   EXPECT_GT(run_named(st, "time.dt=0.004")["errors"]["cloth_displacement_rms"].get<double>(), 1e-5);
 
   const Vec3 offset(0.003, -0.004, 0.0);  // |offset| = 0.005 m, 0.004 m along gravity
   translate_frames(d.out() / "runs" / "time.dt=0.002", offset);
-  ASSERT_EQ(d.study({"--vary", "time.dt=0.002,0.004", "--reference", "time.dt=0.002"}, log, "again"), 0) << log;
+  ASSERT_EQ(d.study({"--vary", "time.dt=0.002,0.004", "--reference", "time.dt=0.002"}, log, "again"), 0)
+      << log;
   st = d.study_json();
   const json moved = run_named(st, "time.dt=0.002")["errors"];
   EXPECT_NEAR(moved["cloth_displacement_rms"].get<double>(), 0.005, 1e-12);
@@ -234,7 +249,9 @@ struct timespec mtime(const fs::path& f) {
   EXPECT_EQ(stat(f.c_str(), &st), 0) << f;
   return st.st_mtim;
 }
-bool same_time(const struct timespec& a, const struct timespec& b) { return a.tv_sec == b.tv_sec && a.tv_nsec == b.tv_nsec; }
+bool same_time(const struct timespec& a, const struct timespec& b) {
+  return a.tv_sec == b.tv_sec && a.tv_nsec == b.tv_nsec;
+}
 
 TEST(Study, a_second_study_skips_finished_settings_and_reruns_only_what_is_missing_or_changed) {
   Watchdog dog(90s, "drench study, resume");
@@ -243,7 +260,8 @@ TEST(Study, a_second_study_skips_finished_settings_and_reruns_only_what_is_missi
   const std::vector<std::string> args = {"--vary", "time.dt=0.004,0.002"};
   ASSERT_EQ(d.study(args, log), 0) << log;
   EXPECT_EQ(log.find("not rerun"), std::string::npos) << log;
-  const fs::path a = d.out() / "runs" / "time.dt=0.004" / "summary.json", b = d.out() / "runs" / "time.dt=0.002" / "summary.json",
+  const fs::path a = d.out() / "runs" / "time.dt=0.004" / "summary.json",
+                 b = d.out() / "runs" / "time.dt=0.002" / "summary.json",
                  ref = d.out() / "reference" / "summary.json";
   const auto ta = mtime(a), tb = mtime(b), tr = mtime(ref);
 
@@ -266,7 +284,7 @@ TEST(Study, a_second_study_skips_finished_settings_and_reruns_only_what_is_missi
   ASSERT_EQ(d.study({"--vary", "time.dt=0.004,0.002", "--set", "time.end=0.04"}, log, "fourth"), 0) << log;
   EXPECT_EQ(log.find("not rerun"), std::string::npos) << log;
   EXPECT_FALSE(same_time(mtime(b), tb));
-  expect_no_segments();
+  expect_no_segments(d);
 }
 
 TEST(Study, a_reference_that_names_another_key_still_takes_half_the_smallest_time_step) {
@@ -295,9 +313,11 @@ TEST(Study, bad_vary_keys_and_values_give_exit_2_naming_them_before_anything_run
   };
   const std::vector<Case> cases = {
       {{"--vary", "time.dtt=0.001,0.002"}, "'time.dtt'"},
-      {{"--vary", "time.dt=0.002", "--vary", "participants.water.spacingg=0.01,0.02"}, "participants.water.spacingg"},
+      {{"--vary", "time.dt=0.002", "--vary", "participants.water.spacingg=0.01,0.02"},
+       "participants.water.spacingg"},
       {{"--vary", "time.dt=0.002", "--vary", "participants.oil.spacing=0.01"}, "participants.oil"},
-      {{"--vary", "coupling.thickness=0.001,-1", "--reference", "coupling.thickness=0.0005"}, "'coupling.thickness' must be positive"},
+      {{"--vary", "coupling.thickness=0.001,-1", "--reference", "coupling.thickness=0.0005"},
+       "'coupling.thickness' must be positive"},
       {{"--vary", "time.dt=0.002,,0.001"}, "an empty value"},
       {{"--vary", "time.dt"}, "expected key=value"},
       {{"--vary", "coupling.thickness=0.001,0.002"}, "--reference key=value is required"},

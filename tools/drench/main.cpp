@@ -117,15 +117,21 @@ int main(int argc, char** argv) {
   render->add_option("--height", render_opts.height, "pixels")->capture_default_str();
 
   drench::cli::StudyOptions study_opts;
-  auto* study = app.add_subcommand("study", "a scene over a grid of settings against a reference: error against wall time");
+  auto* study = app.add_subcommand(
+      "study", "a scene over a grid of settings against a reference: error against wall time");
   study->add_option("scene", study_opts.scene, "scene file (JSON)")->required()->check(CLI::ExistingFile);
-  study->add_option("--vary", study_opts.vary, "key=v1,v2,...: a setting to vary (repeatable; the grid is every combination)")
+  study
+      ->add_option("--vary", study_opts.vary,
+                   "key=v1,v2,...: a setting to vary (repeatable; the grid is every combination)")
       ->required();
   study->add_option("--reference", study_opts.reference,
                     "key=value: the reference run (repeatable; default: the smallest varied time.dt halved)");
-  study->add_option("--set", study_opts.sets, "override a scene key in every run: key.path=value (repeatable)");
+  study->add_option("--set", study_opts.sets,
+                    "override a scene key in every run: key.path=value (repeatable)");
   study->add_option("--out", study_opts.out, "output directory (default: the scene's output.dir/study)");
-  study->add_option("--jobs", study_opts.jobs, "runs at the same time")->capture_default_str()->check(CLI::Range(1, 64));
+  study->add_option("--jobs", study_opts.jobs, "runs at the same time")
+      ->capture_default_str()
+      ->check(CLI::Range(1, 64));
   study->add_flag("--quiet", study_opts.quiet, "print errors and the final table only");
 
   try {

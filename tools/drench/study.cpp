@@ -16,7 +16,6 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
-#include <map>
 #include <nlohmann/json.hpp>
 #include <thread>
 
@@ -34,7 +33,9 @@ using nlohmann::json;
 using Clock = std::chrono::steady_clock;
 
 volatile std::sig_atomic_t g_interrupted = 0;
-extern "C" void on_study_interrupt(int) { g_interrupted = 1; }
+extern "C" void on_study_interrupt(int) {
+  g_interrupted = 1;
+}
 
 // Bad command-line input: exit 2, nothing started.
 struct BadInput : std::runtime_error {
@@ -67,8 +68,9 @@ std::pair<std::string, std::string> split(const std::string& a, const std::strin
 
 void refuse_frame_every(const std::string& key, const std::string& option) {
   if (key == "time.frame_every")
-    throw BadInput(option + " 'time.frame_every': the study chooses frame_every so that frame times coincide; "
-                            "set the frame interval with --set time.frame_every");
+    throw BadInput(option +
+                   " 'time.frame_every': the study chooses frame_every so that frame times coincide; "
+                   "set the frame interval with --set time.frame_every");
 }
 
 std::vector<Axis> parse_vary(const std::vector<std::string>& vary) {
@@ -79,7 +81,8 @@ std::vector<Axis> parse_vary(const std::vector<std::string>& vary) {
     Axis a{key, {}};
     for (size_t start = 0;;) {
       const size_t comma = list.find(',', start);
-      const std::string item = list.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
+      const std::string item =
+          list.substr(start, comma == std::string::npos ? std::string::npos : comma - start);
       if (item.empty()) throw BadInput("--vary '" + v + "': an empty value in the list");
       a.values.push_back(item);
       if (comma == std::string::npos) break;
@@ -148,7 +151,8 @@ Values reference_values(const std::vector<Axis>& axes, const std::vector<std::st
     return std::any_of(ref.begin(), ref.end(), [&](const auto& kv) { return kv.first == k; });
   };
   const auto dt = std::find_if(axes.begin(), axes.end(), [](const Axis& a) { return a.key == "time.dt"; });
-  if (given.empty() && dt == axes.end()) throw BadInput("--reference key=value is required when time.dt is not varied");
+  if (given.empty() && dt == axes.end())
+    throw BadInput("--reference key=value is required when time.dt is not varied");
   for (const Axis& a : axes) {
     if (named(a.key)) continue;
     if (a.key != "time.dt") {
@@ -182,7 +186,8 @@ scene::Scene load_setting(const StudyOptions& o, const Values& values, std::vect
 
 // Every setting, the reference last, each validated; frame_every chosen per setting so that frames fall at
 // multiples of one interval (the scene's frame_every x Δt, rounded to a multiple of the largest Δt).
-std::vector<Setting> make_settings(const StudyOptions& o, const std::vector<Axis>& axes, const fs::path& out) {
+std::vector<Setting> make_settings(const StudyOptions& o, const std::vector<Axis>& axes,
+                                   const fs::path& out) {
   std::vector<Setting> all;
   for (const Values& v : grid(axes)) {
     all.push_back({folder_name(v), v, {}, {}, {}});
@@ -212,20 +217,25 @@ json read_json(const fs::path& f) {
 }
 
 json run_record(const StudyOptions& o, const Setting& s) {
-  return {{"scene", fs::absolute(o.scene).string()}, {"overrides", s.overrides}, {"settings", settings_json(s.values)}};
+  return {{"scene", fs::absolute(o.scene).string()},
+          {"overrides", s.overrides},
+          {"settings", settings_json(s.values)}};
 }
 
 // A folder that holds a complete summary.json written for the same scene and overrides.
 bool done_before(const StudyOptions& o, const Setting& s) {
   const json sum = read_json(s.dir / "summary.json");
-  return sum.is_object() && sum.contains("wall_seconds") && read_json(s.dir / "study_settings.json") == run_record(o, s);
+  return sum.is_object() && sum.contains("wall_seconds") &&
+         read_json(s.dir / "study_settings.json") == run_record(o, s);
 }
 
 std::string format_seconds(double s) {
   char buf[32];
   if (!std::isfinite(s)) return "?";
-  if (s < 60) std::snprintf(buf, sizeof buf, "%.1f s", s);
-  else std::snprintf(buf, sizeof buf, "%dm%02ds", int(s) / 60, int(s) % 60);
+  if (s < 60)
+    std::snprintf(buf, sizeof buf, "%.1f s", s);
+  else
+    std::snprintf(buf, sizeof buf, "%dm%02ds", int(s) / 60, int(s) % 60);
   return buf;
 }
 
@@ -235,7 +245,8 @@ Process start_run(const StudyOptions& o, const Setting& s, const fs::path& out) 
   fs::create_directories(s.dir, ec);
   fs::remove(s.dir / "summary.json", ec);
   std::ofstream(s.dir / "study_settings.json") << run_record(o, s).dump(2) << "\n";
-  std::vector<std::string> argv = {(own_bin_dir() / "drench").string(), "run", o.scene, "--out", s.dir.string(), "--quiet"};
+  std::vector<std::string> argv = {
+      (own_bin_dir() / "drench").string(), "run", o.scene, "--out", s.dir.string(), "--quiet"};
   for (const auto& k : s.overrides) argv.insert(argv.end(), {"--set", k});
   Process p{s.name, out / "logs" / (s.name + ".log"), -1, std::nullopt};
   p.start(argv);
@@ -262,11 +273,17 @@ void print_progress(const std::vector<Setting>& all, const std::vector<std::pair
   const double el = std::chrono::duration<double>(Clock::now() - pr.started).count();
   const double rate = (windows - pr.windows_before) / std::max(el, 1e-9);
   char line[240];
-  std::snprintf(line, sizeof line, "study: %ld/%zu runs done, %zu running, windows %ld/%ld, %.1f windows/s, ETA %s",
-                finished, all.size(), running.size(), windows, pr.windows_total, rate,
-                format_seconds(windows >= pr.windows_total ? 0.0 : rate > 0 ? (pr.windows_total - windows) / rate : NAN).c_str());
-  if (tty) std::cerr << "\r" << line << "\033[K" << std::flush;
-  else std::cerr << line << "\n";
+  std::snprintf(line, sizeof line,
+                "study: %ld/%zu runs done, %zu running, windows %ld/%ld, %.1f windows/s, ETA %s", finished,
+                all.size(), running.size(), windows, pr.windows_total, rate,
+                format_seconds(windows >= pr.windows_total ? 0.0
+                               : rate > 0                  ? (pr.windows_total - windows) / rate
+                                                           : NAN)
+                    .c_str());
+  if (tty)
+    std::cerr << "\r" << line << "\033[K" << std::flush;
+  else
+    std::cerr << line << "\n";
 }
 
 // Runs every setting not done before, `jobs` at a time, the reference first. Returns false when interrupted.
@@ -282,7 +299,9 @@ bool run_all(const StudyOptions& o, std::vector<Setting>& all, const fs::path& o
     }
     all[i].exit_code = 0, all[i].resumed = true;
     pr.windows_before += all[i].scene.time.windows();
-    if (!o.quiet) std::cerr << "study: " << all[i].name << ": done before (summary.json of the same settings), not rerun\n";
+    if (!o.quiet)
+      std::cerr << "study: " << all[i].name
+                << ": done before (summary.json of the same settings), not rerun\n";
   }
   std::vector<std::pair<size_t, Process>> running;
   size_t next = 0;
@@ -300,7 +319,8 @@ bool run_all(const StudyOptions& o, std::vector<Setting>& all, const fs::path& o
       s.exit_code = *it->second.status;
       if (s.exit_code != 0)
         std::cerr << "\nstudy: " << s.name << ": drench run failed with exit code " << s.exit_code << "; log "
-                  << it->second.log.string() << ":\n" << it->second.tail(6);
+                  << it->second.log.string() << ":\n"
+                  << it->second.tail(6);
       it = running.erase(it);
     }
     if (!o.quiet) print_progress(all, running, pr, false);
@@ -347,7 +367,8 @@ json run_entry(const Setting& s) {
 }
 
 bool numeric(const std::vector<std::string>& values) {
-  return std::all_of(values.begin(), values.end(), [](const std::string& v) { return value_json(v).is_number(); });
+  return std::all_of(values.begin(), values.end(),
+                     [](const std::string& v) { return value_json(v).is_number(); });
 }
 
 // The grid settings along `axis` with every other varied key at its first value, in order of the axis's
@@ -362,7 +383,8 @@ std::vector<size_t> curve(const std::vector<Setting>& all, const std::vector<Axi
   }
   if (numeric(axes[axis].values))
     std::stable_sort(out.begin(), out.end(), [&](size_t a, size_t b) {
-      return value_json(all[a].values[axis].second).get<double>() < value_json(all[b].values[axis].second).get<double>();
+      return value_json(all[a].values[axis].second).get<double>() <
+             value_json(all[b].values[axis].second).get<double>();
     });
   return out;
 }
@@ -386,11 +408,14 @@ const Setting* halving_run(const std::vector<Setting>& all) {
 // std::runtime_error when the reference failed or its frames cannot be read.
 json measure_all(const StudyOptions& o, const std::vector<Setting>& all, const std::vector<Axis>& axes) {
   const Setting& ref = all.back();
-  if (ref.exit_code != 0) throw std::runtime_error("the reference run failed (exit code " + std::to_string(ref.exit_code) + "): nothing to compare with");
+  if (ref.exit_code != 0)
+    throw std::runtime_error("the reference run failed (exit code " + std::to_string(ref.exit_code) +
+                             "): nothing to compare with");
   const Track ref_track = load_track(ref.dir, ref.scene);
   const json scales = reference_scales(ref_track, ref.scene.gravity);
-  json st = {{"scene", ref.scene.name}, {"scene_file", fs::absolute(o.scene).string()}, {"set", o.sets},
-             {"varied", json::object()}, {"measures", measure_descriptions()}, {"runs", json::array()}};
+  json st = {
+      {"scene", ref.scene.name},  {"scene_file", fs::absolute(o.scene).string()}, {"set", o.sets},
+      {"varied", json::object()}, {"measures", measure_descriptions()},           {"runs", json::array()}};
   for (const Axis& a : axes) {
     st["varied"][a.key] = json::array();
     for (const auto& v : a.values) st["varied"][a.key].push_back(value_json(v));
@@ -415,7 +440,8 @@ json measure_all(const StudyOptions& o, const std::vector<Setting>& all, const s
     const size_t i = static_cast<size_t>(h - all.data());
     r["halving"] = {{"run", h->name}, {"dt", h->scene.time.dt}, {"errors", st["runs"][i]["errors"]}};
   } else {
-    r["halving_note"] = "the grid has no run at twice the reference's time.dt (" + shortest(2 * ref.scene.time.dt) + " s)";
+    r["halving_note"] =
+        "the grid has no run at twice the reference's time.dt (" + shortest(2 * ref.scene.time.dt) + " s)";
   }
   st["reference"] = r;
   return st;
@@ -440,9 +466,14 @@ json order_in_dt(const std::vector<Setting>& all, const std::vector<Axis>& axes,
   return order;
 }
 
-constexpr const char* kErrorColumns[] = {"cloth_displacement_rms", "cloth_displacement_max",
-                                         "cloth_displacement_rms_relative", "cloth_displacement_max_relative",
-                                         "cloth_momentum", "cloth_momentum_relative", "fluid_centroid", "fluid_front"};
+constexpr const char* kErrorColumns[] = {"cloth_displacement_rms",
+                                         "cloth_displacement_max",
+                                         "cloth_displacement_rms_relative",
+                                         "cloth_displacement_max_relative",
+                                         "cloth_momentum",
+                                         "cloth_momentum_relative",
+                                         "fluid_centroid",
+                                         "fluid_front"};
 constexpr const char* kLedgerColumns[] = {"speed_bound_ratio_max", "excess_max", "excess_relative_max",
                                           "cloth_stretch_max"};
 
@@ -466,7 +497,8 @@ void write_csv(const fs::path& file, const json& st, const std::vector<Axis>& ax
   for (const json& r : rows) {
     f << r["name"].get<std::string>();
     for (const Axis& a : axes) f << "," << cell(r["settings"].value(a.key, json()));
-    for (const char* c : {"exit_code", "windows", "wall_seconds", "leaks", "min_distance_over_thickness"}) f << "," << cell(r[c]);
+    for (const char* c : {"exit_code", "windows", "wall_seconds", "leaks", "min_distance_over_thickness"})
+      f << "," << cell(r[c]);
     const json errors = r.value("errors", json());
     for (const char* c : kErrorColumns) f << "," << (errors.is_object() ? cell(errors.value(c, json())) : "");
     for (const char* c : kLedgerColumns) f << "," << cell(r["energy"][c]);
@@ -483,7 +515,8 @@ std::string plotted_measure(const json& st) {
   return "fluid_centroid";
 }
 
-void write_png_plot(const fs::path& file, const json& st, const std::vector<Setting>& all, const std::vector<Axis>& axes) {
+void write_png_plot(const fs::path& file, const json& st, const std::vector<Setting>& all,
+                    const std::vector<Axis>& axes) {
   PlotSpec spec;
   spec.x_label = "wall time of the run (s)";
   const std::string measure = plotted_measure(st);
@@ -494,7 +527,8 @@ void write_png_plot(const fs::path& file, const json& st, const std::vector<Sett
     PlotSeries s{axes[a].key, {}, {}};
     for (size_t i : curve(all, axes, a)) {
       const json& r = st["runs"][i];
-      if (!r["errors"].is_object() || !r["wall_seconds"].is_number() || !r["errors"][measure].is_number()) continue;
+      if (!r["errors"].is_object() || !r["wall_seconds"].is_number() || !r["errors"][measure].is_number())
+        continue;
       s.x.push_back(r["wall_seconds"].get<double>());
       s.y.push_back(r["errors"][measure].get<double>());
     }
@@ -521,11 +555,13 @@ void print_table(const json& st, const fs::path& out) {
     const json e = r.value("errors", json());
     auto err = [&](const char* k) { return figure(e.is_object() ? e.value(k, json()) : json()); };
     std::printf("%-*s %9s %6s %10s %10s %12s %12s\n", width, r["name"].get<std::string>().c_str(),
-                figure(r["wall_seconds"]).c_str(), cell(r["leaks"]).c_str(), err("cloth_displacement_rms_relative").c_str(),
-                err("cloth_displacement_max_relative").c_str(), err("fluid_centroid").c_str(), err("fluid_front").c_str());
+                figure(r["wall_seconds"]).c_str(), cell(r["leaks"]).c_str(),
+                err("cloth_displacement_rms_relative").c_str(),
+                err("cloth_displacement_max_relative").c_str(), err("fluid_centroid").c_str(),
+                err("fluid_front").c_str());
   }
-  std::printf("reference sag %s m; wrote %s, study.csv, study.png\n", figure(st["reference"]["scales"]["sag"]).c_str(),
-              (out / "study.json").string().c_str());
+  std::printf("reference sag %s m; wrote %s, study.csv, study.png\n",
+              figure(st["reference"]["scales"]["sag"]).c_str(), (out / "study.json").string().c_str());
 }
 
 std::vector<Setting> prepare(const StudyOptions& o, std::vector<Axis>& axes, fs::path& out) {
@@ -562,10 +598,12 @@ int study(const StudyOptions& o) {
   std::signal(SIGINT, on_study_interrupt);
   std::signal(SIGTERM, on_study_interrupt);
   if (!o.quiet)
-    std::cerr << "drench study: " << all.front().scene.name << ", " << all.size() - 1 << " settings and the reference, "
-              << o.jobs << " at a time; output in " << out.string() << "\n";
+    std::cerr << "drench study: " << all.front().scene.name << ", " << all.size() - 1
+              << " settings and the reference, " << o.jobs << " at a time; output in " << out.string()
+              << "\n";
   if (!run_all(o, all, out)) {
-    std::cerr << "drench study: interrupted; every run stopped, finished runs are kept and are not rerun next time\n";
+    std::cerr << "drench study: interrupted; every run stopped, finished runs are kept and are not rerun "
+                 "next time\n";
     return 130;
   }
   json st;

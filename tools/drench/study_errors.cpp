@@ -17,17 +17,21 @@ namespace {
 namespace fs = std::filesystem;
 using nlohmann::json;
 
-Vec3 down(const Vec3& gravity) { return gravity.norm() > 0 ? Vec3(gravity.normalized()) : Vec3(0, -1, 0); }
+Vec3 down(const Vec3& gravity) {
+  return gravity.norm() > 0 ? Vec3(gravity.normalized()) : Vec3(0, -1, 0);
+}
 
 // (file name, time) of every frame listed in <frames>/<participant>.vtk.series.
-std::vector<std::pair<std::string, double>> read_series(const fs::path& frames, const std::string& participant) {
+std::vector<std::pair<std::string, double>> read_series(const fs::path& frames,
+                                                        const std::string& participant) {
   const fs::path file = frames / (participant + ".vtk.series");
   std::ifstream in(file);
   if (!in) throw std::runtime_error(file.string() + ": cannot open the frame series");
   std::vector<std::pair<std::string, double>> out;
   try {
     const json j = json::parse(in);
-    for (const auto& e : j.at("files")) out.emplace_back(e.at("name").get<std::string>(), e.at("time").get<double>());
+    for (const auto& e : j.at("files"))
+      out.emplace_back(e.at("name").get<std::string>(), e.at("time").get<double>());
   } catch (const json::exception& e) {
     throw std::runtime_error(file.string() + ": malformed series file: " + e.what());
   }
@@ -49,10 +53,11 @@ Track::Cloth load_cloth(const fs::path& frames, const scene::ParticipantSpec& p)
   for (const auto& [name, time] : read_series(frames, p.name)) {
     const fs::path obj = frames / (fs::path(name).stem().string() + ".obj");
     ObjMesh m = read_mesh_obj(obj);
-    if (c.frames.empty()) c.masses = lumped_masses(m, p.areal_density);
+    if (c.frames.empty())
+      c.masses = lumped_masses(m, p.areal_density);
     else if (m.vertices.size() != c.masses.size())
-      throw std::runtime_error(obj.string() + ": " + std::to_string(m.vertices.size()) + " vertices, the first frame had " +
-                               std::to_string(c.masses.size()));
+      throw std::runtime_error(obj.string() + ": " + std::to_string(m.vertices.size()) +
+                               " vertices, the first frame had " + std::to_string(c.masses.size()));
     c.times.push_back(time);
     c.frames.push_back(std::move(m.vertices));
   }
@@ -105,7 +110,8 @@ std::optional<std::vector<Vec3>> sample_cloth(const Track::Cloth& c, double t) {
 }
 
 // Σ m (x(t1) - x(t0)) / (t1 - t0): the cloth's momentum between two samples (kg m/s).
-Vec3 momentum(const std::vector<double>& m, const std::vector<Vec3>& x0, const std::vector<Vec3>& x1, double dt) {
+Vec3 momentum(const std::vector<double>& m, const std::vector<Vec3>& x0, const std::vector<Vec3>& x1,
+              double dt) {
   Vec3 p = Vec3::Zero();
   for (std::size_t v = 0; v < m.size(); ++v) p += m[v] * (x1[v] - x0[v]);
   return p / dt;
@@ -132,7 +138,8 @@ void compare_cloth(const Track::Cloth& run, const Track::Cloth& ref, ClothErrors
   for (std::size_t k = 0; k < run.times.size(); ++k) {
     const auto r = sample_cloth(ref, run.times[k]);
     if (!r) continue;
-    if (r->size() != run.frames[k].size()) throw std::runtime_error("the run's cloth and the reference's differ in vertices");
+    if (r->size() != run.frames[k].size())
+      throw std::runtime_error("the run's cloth and the reference's differ in vertices");
     double sum = 0, largest = 0;
     for (std::size_t v = 0; v < r->size(); ++v) {
       const double d = (run.frames[k][v] - (*r)[v]).norm();
@@ -167,9 +174,11 @@ json reference_scales(const Track& ref, const Vec3& gravity) {
   Largest sag, p_max;
   for (const auto& [name, c] : ref.cloths) {
     for (std::size_t k = 0; k < c.frames.size(); ++k) {
-      for (std::size_t v = 0; v < c.frames[k].size(); ++v) sag.add(std::abs((c.frames[k][v] - c.frames[0][v]).dot(g)));
+      for (std::size_t v = 0; v < c.frames[k].size(); ++v)
+        sag.add(std::abs((c.frames[k][v] - c.frames[0][v]).dot(g)));
       if (k > 0 && k + 1 < c.frames.size())
-        p_max.add(momentum(c.masses, c.frames[k - 1], c.frames[k + 1], c.times[k + 1] - c.times[k - 1]).norm());
+        p_max.add(
+            momentum(c.masses, c.frames[k - 1], c.frames[k + 1], c.times[k + 1] - c.times[k - 1]).norm());
     }
   }
   return {{"sag", sag.get()}, {"cloth_momentum_max", p_max.get()}};
@@ -194,9 +203,12 @@ json compare_tracks(const Track& run, const Track& ref, const json& scales) {
       ++fluid_times, t_max = std::max(t_max, f.times[k]);
     }
   }
-  json e = {{"cloth_displacement_rms", cloth.rms.get()}, {"cloth_displacement_max", cloth.max.get()},
-            {"cloth_momentum", cloth.momentum.get()},    {"fluid_centroid", centroid.get()},
-            {"fluid_front", front.get()},                {"times_compared", std::max(cloth.times, fluid_times)},
+  json e = {{"cloth_displacement_rms", cloth.rms.get()},
+            {"cloth_displacement_max", cloth.max.get()},
+            {"cloth_momentum", cloth.momentum.get()},
+            {"fluid_centroid", centroid.get()},
+            {"fluid_front", front.get()},
+            {"times_compared", std::max(cloth.times, fluid_times)},
             {"t_max", t_max}};
   const json sag = scales.value("sag", json()), p_max = scales.value("cloth_momentum_max", json());
   e["cloth_displacement_rms_relative"] = cloth.rms.value ? relative(*cloth.rms.value, sag) : json();
@@ -208,15 +220,29 @@ json compare_tracks(const Track& run, const Track& ref, const json& scales) {
 json measure_descriptions() {
   const std::string each = " at the run's frame times (the reference interpolated linearly in time)";
   return {
-      {"cloth_displacement_rms", {{"compares", "RMS over the cloth vertices of |x_run - x_ref|, the largest" + each}, {"units", "m"}}},
-      {"cloth_displacement_max", {{"compares", "largest |x_run - x_ref| over the cloth vertices" + each}, {"units", "m"}}},
-      {"cloth_displacement_rms_relative", {{"compares", "cloth_displacement_rms over the reference's sag"}, {"units", "1"}}},
-      {"cloth_displacement_max_relative", {{"compares", "cloth_displacement_max over the reference's sag"}, {"units", "1"}}},
-      {"cloth_momentum", {{"compares", "|P_run - P_ref|, P = sum of node mass x velocity (central differences of frames), the largest" + each}, {"units", "kg m/s"}}},
-      {"cloth_momentum_relative", {{"compares", "cloth_momentum over the reference's largest |P|"}, {"units", "1"}}},
-      {"fluid_centroid", {{"compares", "|c_run - c_ref|, c = mean particle position, the largest" + each}, {"units", "m"}}},
-      {"fluid_front", {{"compares", "|f_run - f_ref|, f = the most advanced particle along gravity (p . g/|g|), the largest" + each}, {"units", "m"}}},
-      {"times_compared", {{"compares", "frame times at which the run and the reference were compared"}, {"units", "1"}}},
+      {"cloth_displacement_rms",
+       {{"compares", "RMS over the cloth vertices of |x_run - x_ref|, the largest" + each}, {"units", "m"}}},
+      {"cloth_displacement_max",
+       {{"compares", "largest |x_run - x_ref| over the cloth vertices" + each}, {"units", "m"}}},
+      {"cloth_displacement_rms_relative",
+       {{"compares", "cloth_displacement_rms over the reference's sag"}, {"units", "1"}}},
+      {"cloth_displacement_max_relative",
+       {{"compares", "cloth_displacement_max over the reference's sag"}, {"units", "1"}}},
+      {"cloth_momentum",
+       {{"compares",
+         "|P_run - P_ref|, P = sum of node mass x velocity (central differences of frames), the largest" +
+             each},
+        {"units", "kg m/s"}}},
+      {"cloth_momentum_relative",
+       {{"compares", "cloth_momentum over the reference's largest |P|"}, {"units", "1"}}},
+      {"fluid_centroid",
+       {{"compares", "|c_run - c_ref|, c = mean particle position, the largest" + each}, {"units", "m"}}},
+      {"fluid_front",
+       {{"compares",
+         "|f_run - f_ref|, f = the most advanced particle along gravity (p . g/|g|), the largest" + each},
+        {"units", "m"}}},
+      {"times_compared",
+       {{"compares", "frame times at which the run and the reference were compared"}, {"units", "1"}}},
       {"t_max", {{"compares", "the last frame time compared"}, {"units", "s"}}},
   };
 }
@@ -231,7 +257,8 @@ json observed_order(const std::vector<double>& x, const std::vector<json>& error
       const json a = errors[k].value(measure, json()), b = errors[k + 1].value(measure, json());
       const bool ok = a.is_number() && b.is_number() && a.get<double>() > 0 && b.get<double>() > 0 &&
                       std::isfinite(a.get<double>()) && std::isfinite(b.get<double>()) && x[k + 1] != x[k];
-      slopes.push_back(ok ? json(std::log(b.get<double>() / a.get<double>()) / std::log(x[k + 1] / x[k])) : json());
+      slopes.push_back(ok ? json(std::log(b.get<double>() / a.get<double>()) / std::log(x[k + 1] / x[k]))
+                          : json());
     }
     out[measure] = slopes;
   }

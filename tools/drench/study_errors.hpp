@@ -16,14 +16,14 @@ namespace drench::cli {
 // What one run's frames hold, frame by frame (times from the participants' .vtk.series files).
 struct Track {
   struct Cloth {
-    std::vector<double> times;             // #K frame times (s)
+    std::vector<double> times;              // #K frame times (s)
     std::vector<std::vector<Vec3>> frames;  // #K by #V vertex positions (the .obj frames)
     std::vector<double> masses;             // #V lumped node masses (areal density x area / 3), kg
   };
   struct Fluid {
-    std::vector<double> times;  // #K frame times of frames with at least one particle
-    std::vector<Vec3> centroid; // #K mean particle positions (m)
-    std::vector<double> front;  // #K largest advance along gravity over the particles, p . g/|g| (m)
+    std::vector<double> times;   // #K frame times of frames with at least one particle
+    std::vector<Vec3> centroid;  // #K mean particle positions (m)
+    std::vector<double> front;   // #K largest advance along gravity over the particles, p . g/|g| (m)
   };
   std::map<std::string, Cloth> cloths;  // by participant name (solver "cloth")
   std::map<std::string, Fluid> fluids;  // by participant name (solver "sph")

@@ -14,10 +14,12 @@ namespace {
 
 constexpr Rgb kInk = {40, 40, 48};
 constexpr Rgb kGrid = {225, 225, 232};
-constexpr Rgb kPalette[] = {{31, 119, 180}, {214, 39, 40}, {44, 160, 44}, {148, 103, 189},
+constexpr Rgb kPalette[] = {{31, 119, 180}, {214, 39, 40},  {44, 160, 44}, {148, 103, 189},
                             {255, 127, 14}, {23, 190, 207}, {140, 86, 75}, {227, 119, 194}};
 
-bool placeable(double x, double y) { return std::isfinite(x) && std::isfinite(y) && x > 0 && y > 0; }
+bool placeable(double x, double y) {
+  return std::isfinite(x) && std::isfinite(y) && x > 0 && y > 0;
+}
 
 // [lo, hi] in log10, whole decades, at least one decade wide.
 struct Decades {
@@ -52,7 +54,8 @@ void draw_segment(RgbImage& img, double x0, double y0, double x1, double y1, int
   const int steps = std::max(1, static_cast<int>(std::ceil(std::max(std::abs(x1 - x0), std::abs(y1 - y0)))));
   for (int s = 0; s <= steps; ++s) {
     const double t = static_cast<double>(s) / steps;
-    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0))), y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
+    const int x = static_cast<int>(std::lround(x0 + t * (x1 - x0))),
+              y = static_cast<int>(std::lround(y0 + t * (y1 - y0)));
     fill_rect(img, x - half, y - half, x + half + 1, y + half + 1, c);
   }
 }
@@ -127,10 +130,12 @@ void draw_legend(RgbImage& img, const Frame& f, const std::vector<PlotSeries>& s
 }  // namespace
 
 RgbImage plot_loglog(const PlotSpec& spec, int width, int height) {
-  if (width < 120 || height < 120) throw std::invalid_argument("plot_loglog: a picture of at least 120 x 120 pixels");
+  if (width < 120 || height < 120)
+    throw std::invalid_argument("plot_loglog: a picture of at least 120 x 120 pixels");
   double xlo = std::numeric_limits<double>::infinity(), xhi = -xlo, ylo = xlo, yhi = -xlo;
   for (const auto& s : spec.series) {
-    if (s.x.size() != s.y.size()) throw std::invalid_argument("plot_loglog: series '" + s.label + "': x and y differ in length");
+    if (s.x.size() != s.y.size())
+      throw std::invalid_argument("plot_loglog: series '" + s.label + "': x and y differ in length");
     for (std::size_t i = 0; i < s.x.size(); ++i) {
       if (!placeable(s.x[i], s.y[i])) continue;
       xlo = std::min(xlo, s.x[i]), xhi = std::max(xhi, s.x[i]);
@@ -140,7 +145,8 @@ RgbImage plot_loglog(const PlotSpec& spec, int width, int height) {
   const int font = std::max(1, std::min(width, height) / 300);
   RgbImage img(width, height);
   const int label_w = text_width("1e-10", font) + 4 * font, line = (kGlyphHeight + 4) * font;
-  Frame f{label_w + 2 * font, 3 * line, width - label_w / 2 - 2 * font, height - 3 * line, fit(xlo, xhi), fit(ylo, yhi)};
+  Frame f{label_w + 2 * font, 3 * line,      width - label_w / 2 - 2 * font,
+          height - 3 * line,  fit(xlo, xhi), fit(ylo, yhi)};
   draw_text(img, f.x0, font * 2, spec.title, font, kInk);
   draw_text(img, 2 * font, 2 * font + line, spec.y_label, font, kInk);
   draw_text(img, (f.x0 + f.x1 - text_width(spec.x_label, font)) / 2, height - line, spec.x_label, font, kInk);

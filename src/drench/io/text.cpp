@@ -61,7 +61,9 @@ constexpr Glyph kFont[] = {
 
 }  // namespace
 
-int text_width(const std::string& s, int scale) { return static_cast<int>(s.size()) * kGlyphAdvance * scale; }
+int text_width(const std::string& s, int scale) {
+  return static_cast<int>(s.size()) * kGlyphAdvance * scale;
+}
 
 void draw_text(RgbImage& img, int x, int y, const std::string& s, int scale, const Rgb& colour) {
   for (char raw : s) {

@@ -60,8 +60,9 @@ void write_json_atomically(const std::filesystem::path& file, const nlohmann::js
   std::filesystem::rename(tmp, file, ec);
 }
 
-tr::Role role_of(const std::string& solver) {
-  return solver == "sph" ? tr::Role::fluid : solver == "cloth" ? tr::Role::cloth : tr::Role::kinematic;
+// The scene's role of a participant (its solver's, or an external participant's `role`): a mesh is kinematic.
+tr::Role role_of(const std::string& role) {
+  return role == "fluid" ? tr::Role::fluid : role == "cloth" ? tr::Role::cloth : tr::Role::kinematic;
 }
 
 // One participant's window, copied out of the transport so that the verifier can run while the
@@ -285,10 +286,11 @@ std::string join(const scene::Scene& s, tr::CouplerLink& link, const std::vector
                  long windows, std::vector<tr::Member>& members, size_t& cloth_triangles) {
   members = link.accept(names, tr::Welcome{static_cast<uint64_t>(windows), 0.0, s.time.dt});
   for (size_t i = 0; i < members.size(); ++i) {
-    const tr::Role want = role_of(s.participants[i].solver);
+    const tr::Role want = role_of(s.participants[i].role);
     if (members[i].declaration.role != want)
       return "participant '" + names[i] + "': field 'role' is " + tr::to_string(members[i].declaration.role) +
-             ", the scene's solver '" + s.participants[i].solver + "' needs " + tr::to_string(want);
+             ", the scene's role '" + s.participants[i].role + "' (solver '" + s.participants[i].solver +
+             "') needs " + tr::to_string(want);
     if (want == tr::Role::cloth) cloth_triangles += members[i].declaration.triangles.size();
   }
   return {};

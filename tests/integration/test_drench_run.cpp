@@ -176,7 +176,7 @@ TEST(DrenchRunBadInput, bad_scenes_are_refused_with_exit_2_before_anything_start
       {"unknown_key", [](nlohmann::json& j) { j["coupling"]["stifness"] = 1; },
        "'coupling.stifness' is not a known key here"},
       {"unknown_solver", [](nlohmann::json& j) { j["participants"][1]["solver"] = "fem"; },
-       "'participants[1].solver' is 'fem', expected sph | cloth | mesh"},
+       "'participants[1].solver' is 'fem', expected sph | cloth | mesh | external"},
       {"wrong_type", [](nlohmann::json& j) { j["time"]["dt"] = "fast"; }, "'time.dt' must be a number"},
       {"missing_file", [](nlohmann::json& j) { j["participants"][2]["mesh"] = {{"obj", "nowhere.obj"}}; },
        "'participants[2].mesh.obj' names a file that does not exist"},

@@ -38,6 +38,22 @@ TEST(SceneLimits, the_estimate_counts_the_solvers_lattices_grids_and_passes) {
   EXPECT_EQ(e.surface_cells.amount, 0) << "no surface block";
 }
 
+// An external participant brings its own solver: drench knows nothing of its particles or vertices. The
+// same scene with a reference fluid and cloth replaced by external ones (the positive control is the test
+// above) estimates the drop alone.
+TEST(SceneLimits, external_participants_count_nothing) {
+  nlohmann::json j = jet_and_block();
+  j["participants"][0] = {{"name", "water"}, {"solver", "external"}, {"role", "fluid"}};
+  j["participants"][2] = {{"name", "cloth"}, {"solver", "external"}, {"role", "cloth"}};
+  const Scene s = parse_scene(j, "external.json");
+  EXPECT_EQ(s.participants[0].role, "fluid");
+  EXPECT_EQ(s.participants[1].role, "fluid") << "an sph participant's role";
+  const ResourceEstimate e = estimate_resources(s);
+  EXPECT_EQ(e.particles.amount, 256);
+  EXPECT_EQ(e.mesh_vertices.amount, 0);
+  EXPECT_EQ(e.steps.amount, 500 * 20) << "no cloth substeps";
+}
+
 TEST(SceneLimits, a_limit_admits_what_reaches_it_and_refuses_one_more) {
   nlohmann::json j = jet_and_block();
   j["runtime"]["max_cloth_vertices"] = 57 * 57;

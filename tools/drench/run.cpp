@@ -66,16 +66,26 @@ struct Process {
   // stops them in order (daemon first, so that participants see a clean end of session). Each child also
   // gets SIGTERM when drench run dies (PR_SET_PDEATHSIG): a killed launcher must not orphan its session.
   // fork + exec rather than posix_spawn, which cannot set that; a CLOEXEC pipe brings exec's errno back.
-  void start(const std::vector<std::string>& argv) {
+  // `env`: NAME=value entries the child gets on top of drench run's environment (they replace its own).
+  void start(const std::vector<std::string>& argv, const std::vector<std::string>& env = {}) {
     std::vector<char*> args;
     for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
     args.push_back(nullptr);
+    std::vector<char*> envp;
+    for (char** e = environ; *e; ++e) {
+      const std::string_view entry = *e;
+      bool replaced = false;
+      for (const auto& x : env) replaced |= entry.substr(0, entry.find('=') + 1) == x.substr(0, x.find('=') + 1);
+      if (!replaced) envp.push_back(*e);
+    }
+    for (const auto& x : env) envp.push_back(const_cast<char*>(x.c_str()));
+    envp.push_back(nullptr);
     int report[2];
     if (pipe2(report, O_CLOEXEC) != 0)
       throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(errno));
     const pid_t launcher = getpid();
     pid = fork();
-    if (pid == 0) exec_child(args.data(), launcher, report[1]);  // never returns
+    if (pid == 0) exec_child(args.data(), envp.data(), launcher, report[1]);  // never returns
     const int fork_errno = errno;
     close(report[1]);
     int child_errno = 0;
@@ -89,7 +99,7 @@ struct Process {
     }
   }
   // Between fork and exec: async-signal-safe calls only.
-  [[noreturn]] void exec_child(char* const* args, pid_t launcher, int report) const {
+  [[noreturn]] void exec_child(char* const* args, char* const* envp, pid_t launcher, int report) const {
     // drench run's own handler would swallow a SIGTERM that comes before exec: the default kills.
     ::signal(SIGINT, SIG_DFL);
     ::signal(SIGTERM, SIG_DFL);
@@ -104,13 +114,14 @@ struct Process {
     }
     if (in > 2) close(in);
     if (out > 2) close(out);
-    execve(args[0], args, environ);
+    execve(args[0], args, envp);
     const int e = errno;
     (void)!write(report, &e, sizeof e);
     _exit(127);
   }
   bool poll() {
     if (status) return true;
+    if (pid <= 0) return true;  // never started: nothing to wait for (waitpid(-1) would reap another child)
     int st = 0;
     if (waitpid(pid, &st, WNOHANG) == pid) status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
     return status.has_value();
@@ -167,6 +178,70 @@ std::string format_seconds(double s) {
   return buf;
 }
 
+// A program as a shell finds it: a name without '/' on PATH, else the path itself; empty when it is not an
+// executable file.
+fs::path find_program(const std::string& program) {
+  std::error_code ec;
+  const auto runnable = [&](const fs::path& f) { return fs::is_regular_file(f, ec) && access(f.c_str(), X_OK) == 0; };
+  if (program.find('/') != std::string::npos) return runnable(program) ? fs::absolute(program) : fs::path();
+  const char* path = std::getenv("PATH");
+  std::istringstream dirs(path ? path : "");
+  for (std::string d; std::getline(dirs, d, ':');)
+    if (!d.empty() && runnable(fs::path(d) / program)) return fs::path(d) / program;
+  return {};
+}
+
+// Every external participant's command with its program found and {scene_dir} replaced (empty for the
+// others and for an external participant the user starts): refused like any bad scene, before anything
+// starts.
+std::vector<std::vector<std::string>> external_commands(const scene::Scene& s) {
+  std::vector<std::vector<std::string>> out(s.participants.size());
+  for (size_t i = 0; i < s.participants.size(); ++i) {
+    const scene::ParticipantSpec& p = s.participants[i];
+    if (p.command.empty()) continue;
+    const fs::path program = find_program(p.command[0]);
+    if (program.empty())
+      scene::refuse(s.file, "participants[" + std::to_string(i) + "].command",
+                    "starts '" + p.command[0] + "', which is not an executable file" +
+                        (p.command[0].find('/') == std::string::npos ? " on PATH" : ""));
+    out[i] = p.command;
+    out[i][0] = program.string();
+    for (std::string& a : out[i])
+      for (size_t at; (at = a.find("{scene_dir}")) != std::string::npos;)
+        a.replace(at, 11, s.file.parent_path().string());
+  }
+  return out;
+}
+
+// What an external participant gets to join: {uri} and {name} in its argv, DRENCH_URI and DRENCH_PARTICIPANT
+// (and DRENCH_TRANSPORT, which the adapter API reads for an empty URI) in its environment, and DRENCH_LIBRARY
+// (the libdrench.so next to drench run's binaries, for ctypes) unless the user set one.
+std::vector<std::string> external_environment(const std::string& name, const std::string& uri) {
+  std::vector<std::string> env = {"DRENCH_URI=" + uri, "DRENCH_PARTICIPANT=" + name, "DRENCH_TRANSPORT=" + uri};
+  if (!std::getenv("DRENCH_LIBRARY"))
+    env.push_back("DRENCH_LIBRARY=" +
+                  (own_bin_dir() / DRENCH_LIB_DIR_FROM_BIN / "libdrench.so").lexically_normal().string());
+  return env;
+}
+
+std::vector<std::string> with_session(std::vector<std::string> argv, const std::string& name, const std::string& uri) {
+  for (std::string& a : argv)
+    for (const auto& [key, value] : {std::pair{std::string("{uri}"), uri}, std::pair{std::string("{name}"), name}})
+      for (size_t at = 0; (at = a.find(key, at)) != std::string::npos; at += value.size()) a.replace(at, key.size(), value);
+  return argv;
+}
+
+// How to start an external participant that has no command: the session and the name to join with.
+void print_join_instructions(const scene::Scene& s, const scene::ParticipantSpec& p, const std::string& uri) {
+  std::cerr << "drench run: participant '" << p.name << "' (external, role " << p.role
+            << ") has no command: start it now, within runtime.join_timeout_ms = " << s.runtime.join_timeout_ms
+            << " ms, joining session " << uri << " as '" << p.name << "'; for example\n"
+            << "  DRENCH_URI=" << uri << " DRENCH_PARTICIPANT=" << p.name << " DRENCH_TRANSPORT=" << uri;
+  if (const char* dds = std::getenv("CYCLONEDDS_URI"); dds && uri.rfind("dds:", 0) == 0)
+    std::cerr << " CYCLONEDDS_URI=" << dds;
+  std::cerr << " YOUR_SOLVER\n" << std::flush;
+}
+
 // Reconstructs every particle frame against the cloth frames of the same number (DESIGN §1, §4).
 nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bool quiet) {
   const auto start = Clock::now();
@@ -185,7 +260,7 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
       std::vector<Vec3> cloth_v;
       std::vector<Tri> cloth_t;
       for (const auto& q : s.participants) {
-        if (q.solver == "sph") continue;
+        if (q.role == "fluid") continue;
         char mesh_name[64];
         std::snprintf(mesh_name, sizeof mesh_name, "%s_%05d.obj", q.name.c_str(), f);
         if (!fs::exists(out / "frames" / mesh_name)) continue;
@@ -230,17 +305,23 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
   auto larger = [](nlohmann::json& a, const nlohmann::json& b) {
     if (b.is_number() && (!a.is_number() || b.get<double>() > a.get<double>())) a = b;
   };
+  nlohmann::json unreported = nlohmann::json::array();  // external solvers: drench knows nothing of their energy
   for (const auto& p : s.participants) {
     const nlohmann::json& j = sum["solvers"][p.name];
     if (j.contains("energy")) parts.push_back(energy::Series::from_json(j["energy"]));
+    else if (p.solver == "external") unreported.push_back(p.name);
     if (j.contains("speed_bound")) {
       larger(speed_max, j["speed_bound"].value("max", nlohmann::json()));
       larger(speed_p99, j["speed_bound"].value("p99", nlohmann::json()));
     }
     if (j.contains("stretch_max")) larger(stretch, j["stretch_max"]);
   }
-  const std::vector<energy::Sample> samples = energy::ledger_samples(parts);
-  nlohmann::json e = energy::combine_ledger(parts, samples, s.gravity);
+  // Without every participant's books the totals say nothing: no ledger then (null figures, a csv without
+  // rows), only the figures of the solvers that reported.
+  const std::vector<energy::Sample> samples =
+      unreported.empty() ? energy::ledger_samples(parts) : std::vector<energy::Sample>();
+  nlohmann::json e = energy::combine_ledger(unreported.empty() ? parts : std::vector<energy::Series>(), samples, s.gravity);
+  if (!unreported.empty()) e["unreported"] = unreported;
   std::ofstream f(csv);
   f.precision(10);
   f << "windows_done,t,kinetic,potential,elastic,work_in,work_out,excess\n";
@@ -260,6 +341,7 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
 int check_scene(const RunOptions& o) {
   try {
     const scene::Scene s = scene::load_scene(o.scene, o.overrides);
+    external_commands(s);
     const scene::ResourceEstimate e = scene::estimate_resources(s);
     const scene::RuntimeSpec& r = s.runtime;
     std::printf(
@@ -279,8 +361,10 @@ int run_scene(const RunOptions& o) {
   const auto started = Clock::now();
   // 1. The whole scene first: nothing starts on bad input.
   scene::Scene s;
+  std::vector<std::vector<std::string>> commands;  // external participants' argv
   try {
     s = scene::load_scene(o.scene, o.overrides);  // meshes and resources included (scene/limits.hpp)
+    commands = external_commands(s);
   } catch (const scene::SceneError& e) {
     std::cerr << "drench run: " << e.what() << "\n";
     return 2;
@@ -336,18 +420,25 @@ int run_scene(const RunOptions& o) {
                                      std::to_string(getpid())};
   if (!o.verify) daemon.push_back("--no-verify");
   daemon.insert(daemon.end(), sets.begin(), sets.end());
-  for (const auto& p : s.participants)
-    ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", out / "logs" / (p.name + ".log"), -1, std::nullopt});
   std::signal(SIGINT, on_interrupt);
   std::signal(SIGTERM, on_interrupt);
   try {
     ps[0].start(daemon);
     for (size_t i = 0; i < s.participants.size(); ++i) {
       const auto& p = s.participants[i];
-      std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant", p.name,
-                                       "--uri", uri, "--out", out.string()};
-      argv.insert(argv.end(), sets.begin(), sets.end());
-      ps[i + 1].start(argv);
+      const fs::path log = out / "logs" / (p.name + ".log");
+      if (p.solver != "external") {
+        ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", log, -1, std::nullopt});
+        std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant",
+                                         p.name, "--uri", uri, "--out", out.string()};
+        argv.insert(argv.end(), sets.begin(), sets.end());
+        ps.back().start(argv);
+      } else if (!commands[i].empty()) {
+        ps.push_back({"participant '" + p.name + "' (external: " + commands[i][0] + ")", log, -1, std::nullopt});
+        ps.back().start(with_session(commands[i], p.name, uri), external_environment(p.name, uri));
+      } else {
+        print_join_instructions(s, p, uri);
+      }
     }
   } catch (const std::exception& e) {
     std::cerr << "drench run: " << e.what() << "\n";

@@ -293,6 +293,26 @@ void read_cloth(Reader& p, ParticipantSpec& s) {
   p.string("response", "one_ring", {"one_ring", "diagonal", "lumped"});
 }
 
+// A solver the user brings: only what the coupler and drench run need (its role and how to start it); its
+// own settings are its business, so every other key is refused.
+void read_external(Reader& p, const json& j, ParticipantSpec& s) {
+  if (!p.has("role")) p.fail(p.key("role"), "is required for an external participant (fluid | cloth | mesh)");
+  s.role = p.string("role", "", {"fluid", "cloth", "mesh"});
+  if (p.has("command")) {
+    const json& c = p.at("command");
+    if (!c.is_array() || c.empty()) p.fail(p.key("command"), "must be a non-empty array of strings (argv)");
+    for (const json& a : c) {
+      if (!a.is_string() || a.get<std::string>().empty())
+        p.fail(p.key("command"), "must be an array of non-empty strings (argv), not " + c.dump());
+      s.command.push_back(a.get<std::string>());
+    }
+  }
+  for (const auto& [k, v] : j.items())
+    if (k != "name" && k != "solver" && k != "role" && k != "command")
+      p.fail(p.key(k), "is not a key of an external participant (it has name, solver, role and command; "
+                       "its solver reads its own settings)");
+}
+
 ParticipantSpec read_participant(const json& j, const std::string& where, const std::filesystem::path& file) {
   Reader p(j, where, file);
   ParticipantSpec s;
@@ -305,7 +325,12 @@ ParticipantSpec read_participant(const json& j, const std::string& where, const 
   if (s.name.size() > transport::kMaxNameLength)
     p.fail(p.key("name"), "is longer than " + std::to_string(transport::kMaxNameLength) + " characters");
   if (!p.has("solver")) p.fail(p.key("solver"), "is required");
-  s.solver = p.string("solver", "", {"sph", "cloth", "mesh"});
+  s.solver = p.string("solver", "", {"sph", "cloth", "mesh", "external"});
+  if (s.solver == "external") {
+    read_external(p, j, s);
+    return s;
+  }
+  s.role = s.solver == "sph" ? "fluid" : s.solver;
   if (s.solver == "sph") {
     read_fluid(p, s, file);
     return s;

@@ -49,7 +49,11 @@ struct MeshSpec {
 
 struct ParticipantSpec {
   std::string name;
-  std::string solver;  // "sph" | "cloth" | "mesh"
+  std::string solver;  // "sph" | "cloth" | "mesh" | "external" (a solver the user brings)
+  std::string role;    // "fluid" | "cloth" | "mesh": the solver's (sph: fluid), or an external's `role`
+  // external: the program drench run starts (argv; {uri}, {name} and {scene_dir} replaced), or empty
+  // when the user starts it
+  std::vector<std::string> command;
   // sph
   double spacing = 0.005, density = 1000, viscosity = 0;
   std::vector<BlockSpec> blocks;

@@ -20,6 +20,9 @@ configure_file(examples/cyclonedds-loopback.xml
 install(FILES examples/cyclonedds-loopback.xml DESTINATION ${CMAKE_INSTALL_DATADIR}/drench COMPONENT runtime)
 install(DIRECTORY examples/ DESTINATION ${CMAKE_INSTALL_DATADIR}/drench/examples COMPONENT runtime
         PATTERN CMakeLists.txt EXCLUDE)
+# The Python module next to the examples (examples/external_python.json starts {scene_dir}/../python/...).
+install(FILES python/drench.py python/solverdummy.py DESTINATION ${CMAKE_INSTALL_DATADIR}/drench/python
+        COMPONENT runtime)
 
 option(DRENCH_WERROR "Treat warnings as errors" OFF)
 option(DRENCH_SANITIZE "Build with AddressSanitizer and UndefinedBehaviorSanitizer" OFF)

@@ -127,6 +127,33 @@ int drench_advance_apply(drench_participant* p, double* x, double* v, uint64_t* 
   });
 }
 
+int drench_mass_changes(const drench_participant* p, const drench_mass_change** changes, uint64_t* count) {
+  if (!p || !changes || !count) {
+    last_error = "drench_mass_changes: NULL argument";
+    return DRENCH_ERROR;
+  }
+  static_assert(sizeof(drench_mass_change) == sizeof(drench::MassChange));
+  static_assert(offsetof(drench_mass_change, mass) == offsetof(drench::MassChange, mass));
+  const auto got = p->cpp.mass_changes();
+  *changes = reinterpret_cast<const drench_mass_change*>(got.data());
+  *count = got.size();
+  return DRENCH_OK;
+}
+
+int drench_emitted(const drench_participant* p, const drench_emission** emissions, uint64_t* count) {
+  if (!p || !emissions || !count) {
+    last_error = "drench_emitted: NULL argument";
+    return DRENCH_ERROR;
+  }
+  static_assert(sizeof(drench_emission) == sizeof(drench::Emission));
+  static_assert(offsetof(drench_emission, velocity) == offsetof(drench::Emission, velocity));
+  static_assert(offsetof(drench_emission, mass) == offsetof(drench::Emission, mass));
+  const auto got = p->cpp.emitted();
+  *emissions = reinterpret_cast<const drench_emission*>(got.data());
+  *count = got.size();
+  return DRENCH_OK;
+}
+
 void drench_finalize(drench_participant* p) {
   if (!p) return;
   guarded([&] { p->cpp.finalize(); });

@@ -54,3 +54,10 @@ add_test(NAME dds_link_tests_in_a_loopback_only_network_namespace
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/in_loopback_namespace.sh $<TARGET_FILE:test_dds_link>)
 set_tests_properties(dds_tests_in_a_loopback_only_network_namespace dds_link_tests_in_a_loopback_only_network_namespace
   PROPERTIES LABELS "integration;fault" SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# External participants and the Python module (test_external.cpp): Debian's python3 with python3-numpy (the
+# tests skip, saying so, where numpy is missing), drench run and the reference mesh adapter.
+set(DRENCH_PYTHON /usr/bin/python3 CACHE FILEPATH "The Python (with numpy) the Python tests run")
+target_compile_definitions(test_external PRIVATE DRENCH_PYTHON="${DRENCH_PYTHON}"
+  DRENCH_LIBRARY="$<TARGET_FILE:drench_participant>")
+add_dependencies(test_external drench drench-mesh drench_participant)

@@ -558,6 +558,9 @@ int run_scene(const RunOptions& o) {
               << sum["energy"]["speed_bound_ratio_p99"] << "), cloth stretch max " << sum["energy"]["cloth_stretch_max"]
               << ", excess " << sum["energy"]["excess_max"] << " J (" << sum["energy"]["excess_relative_max"]
               << " of what came in)\n";
+    if (sum["energy"].contains("unreported"))
+      std::cout << "  energy ledger: none, " << sum["energy"]["unreported"].dump()
+                << " reported no energy (external solvers)\n";
     if (s.wetting)
       std::cout << "  wetting: absorbed " << sum["wetting"]["absorbed_mass"] << " kg, saturation max "
                 << sum["wetting"]["saturation_max"] << ", mass error " << sum["wetting"]["mass_error"] << "\n";

@@ -49,6 +49,21 @@ typedef struct {
   double value[3];
 } drench_correction;
 
+/* A mass change taken from this window's corrections: the new mass of point `index` (kg); a fluid particle
+ * set to 0 is removed. Mirrors drench::MassChange. */
+typedef struct {
+  uint32_t index;
+  double mass;
+} drench_mass_change;
+
+/* A new fluid particle (a drip from a wet cloth): position (m), velocity (m/s), mass (kg). Mirrors
+ * drench::Emission. */
+typedef struct {
+  double position[3];
+  double velocity[3];
+  double mass;
+} drench_emission;
+
 /* uri: "shm://SESSION" or "dds://DOMAIN/SESSION"; NULL or "" = $DRENCH_TRANSPORT. NULL on failure. */
 DRENCH_API drench_participant* drench_connect(const char* name, const char* uri);
 /* triangles: n_triangles x 3 vertex indices (NULL for a fluid); inv_mass: points values. */
@@ -68,6 +83,10 @@ DRENCH_API int drench_advance(drench_participant* p, const drench_correction** c
 /* The same, then x[i] = x0[i] + dt v'[i] and v[i] = v'[i] for each velocity record (n x 3 arrays);
  * *touched = their number. Mass records are left to the caller (drench_advance's list has them). */
 DRENCH_API int drench_advance_apply(drench_participant* p, double* x, double* v, uint64_t* touched);
+/* After drench_advance: this window's mass records in point order (empty without wetting), and its new
+ * particles for a fluid to add (empty unless the scene drips); valid until the next drench_state or advance. */
+DRENCH_API int drench_mass_changes(const drench_participant* p, const drench_mass_change** changes, uint64_t* count);
+DRENCH_API int drench_emitted(const drench_participant* p, const drench_emission** emissions, uint64_t* count);
 /* Leaves the session and frees p. */
 DRENCH_API void drench_finalize(drench_participant* p);
 DRENCH_API const char* drench_last_error(void);

@@ -1,0 +1,48 @@
+#!/usr/bin/env python3
+"""solverdummy.py [NAME [URI]]: the smallest fluid participant, in Python (examples/solverdummy.cpp's twin).
+100 particles of 1 g fall under gravity (explicit Euler); drench-coupler keeps them from passing through
+whatever mesh the scene puts below. NAME and URI default to $DRENCH_PARTICIPANT and $DRENCH_URI (drench run
+sets both for the external participants it starts)."""
+import os
+import sys
+
+import numpy as np
+
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+import drench  # noqa: E402
+
+
+def main():
+    name = sys.argv[1] if len(sys.argv) > 1 else os.environ.get("DRENCH_PARTICIPANT", "water")
+    uri = sys.argv[2] if len(sys.argv) > 2 else None
+    if name == "--version":
+        print("solverdummy.py, running libdrench", drench.version())
+        return 0
+    n = 100
+    i = np.arange(n)
+    x = np.column_stack([0.01 * (i % 10) - 0.045, np.full(n, 0.02), 0.01 * (i // 10) - 0.045])
+    v = np.zeros((n, 3))
+    inv_mass = np.full(n, 1.0 / 0.001)  # 1 g particles
+    try:
+        with drench.Participant(name, uri) as p:
+            p.declare(drench.FLUID, inv_mass)
+            for w in p.windows_iter():
+                x0, x1, im = p.state(n)  # written in place: no copy on shared memory
+                x0[:] = x
+                v[:, 1] -= 9.81 * w.dt  # the "solver": gravity, explicit Euler
+                x += w.dt * v
+                x1[:] = x
+                im[:] = inv_mass
+                c = p.advance()  # blocks; the touched particles' corrected velocities v'
+                vel = c[c["kind"] == drench.VELOCITY]
+                v[vel["index"]] = vel["value"]
+                x[vel["index"]] = x0[vel["index"]] + w.dt * v[vel["index"]]
+    except drench.Error as e:
+        print(f"{name}: {e}", file=sys.stderr)
+        return 3
+    print(f"{name}: done, lowest particle at y = {x[:, 1].min():.6g}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

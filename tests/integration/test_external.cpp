@@ -1,0 +1,252 @@
+// External participants (solver "external") and the Python module (python/drench.py): the Python solver
+// dummy against drench-coupler stops on the C plate at the documented height; errors of the library reach
+// Python naming the peer; `drench run examples/external_python.json` starts the Python fluid from its
+// command (shm and dds) and the plate stops it; an external participant without a command is started from
+// the instructions drench run prints; bad external entries are refused, exit 2, naming the key.
+// Each test under a watchdog; every child reaped, no segment left.
+#include <gtest/gtest.h>
+
+#include <fstream>
+#include <nlohmann/json.hpp>
+#include <sstream>
+
+#include "child_process.hpp"
+
+namespace drench::test {
+namespace {
+
+namespace fs = std::filesystem;
+using namespace std::chrono_literals;
+const std::string kBin = DRENCH_BIN_DIR, kSource = DRENCH_SOURCE_DIR, kPython = DRENCH_PYTHON;
+const std::string kDdsConfig = "CYCLONEDDS_URI=file://" DRENCH_DDS_LOOPBACK_CONFIG;
+
+// Why the Python tests cannot run here, or empty when they can (Debian's python3 with python3-numpy).
+std::string python_missing() {
+  static const std::string why = [] {
+    if (access(kPython.c_str(), X_OK) != 0) return kPython + " is missing";
+    const fs::path log = fs::temp_directory_path() / ("drench_numpy_" + std::to_string(getpid()) + ".log");
+    Child c({kPython, "-c", "import numpy"}, log);
+    const auto rc = c.wait_for(30s);
+    fs::remove(log);
+    return rc == 0 ? std::string() : kPython + " has no numpy (install python3-numpy)";
+  }();
+  return why;
+}
+
+#define SKIP_WITHOUT_NUMPY()                                          \
+  if (const std::string why = python_missing(); !why.empty()) GTEST_SKIP() << why
+
+struct TempDir {
+  fs::path dir;
+  explicit TempDir(const std::string& name)
+      : dir(fs::temp_directory_path() / ("drench_external_" + std::to_string(getpid()) + "_" + name)) {
+    fs::remove_all(dir);
+    fs::create_directories(dir);
+  }
+  ~TempDir() {
+    if (!::testing::Test::HasFailure()) fs::remove_all(dir);
+  }
+  fs::path write(const nlohmann::json& j, const std::string& name) const {
+    std::ofstream(dir / name) << j.dump(2);
+    return dir / name;
+  }
+};
+
+nlohmann::json read_json(const fs::path& f) {
+  std::ifstream in(f);
+  return nlohmann::json::parse(in);
+}
+
+// The dummies' documented result: "lowest particle at y = 0.000997" with h = 0.001 (free fall would end
+// 2.9 cm below the plate at y = 0).
+void expect_documented_height(const std::string& log) {
+  const size_t at = log.find("lowest particle at y = ");
+  ASSERT_NE(at, std::string::npos) << log;
+  EXPECT_NEAR(std::stod(log.substr(at + 23)), 0.000997, 1e-6) << log;
+}
+
+TEST(ExternalPython, the_python_dummy_stops_on_the_c_plate_at_the_documented_height) {
+  SKIP_WITHOUT_NUMPY();
+  Watchdog dog(60s, "python dummy");
+  TempDir d("dummy");
+  const std::string session = "pydummy_" + std::to_string(getpid()), uri = "shm://" + session;
+  const std::vector<std::string> env = {"DRENCH_LIBRARY=" DRENCH_LIBRARY};
+  Child daemon({kBin + "/drench-coupler", kSource + "/examples/dummy_plate.json", "--uri", uri, "--summary",
+                (d.dir / "summary.json").string()},
+               d.dir / "coupler.log");
+  Child water({kPython, kSource + "/python/solverdummy.py", "water", uri}, d.dir / "water.log", env);
+  Child plate({kBin + "/drench-solverdummy-c", "plate", uri}, d.dir / "plate.log");
+  ASSERT_EQ(daemon.wait_for(40s), 0) << daemon.log();
+  ASSERT_EQ(water.wait_for(10s), 0) << water.log();
+  ASSERT_EQ(plate.wait_for(5s), 0) << plate.log();
+  expect_documented_height(water.log());
+  const nlohmann::json sum = read_json(d.dir / "summary.json");
+  EXPECT_EQ(sum["leaks"], 0);
+  EXPECT_EQ(sum["windows"], 100);
+  EXPECT_GT(sum["coupling"]["contacts"].get<long>(), 0);
+  EXPECT_TRUE(leftover_segments(session).empty());
+}
+
+// drench_last_error() becomes the exception's text: here the missing peer, drench-coupler.
+TEST(ExternalPython, library_errors_are_python_exceptions_naming_the_peer) {
+  SKIP_WITHOUT_NUMPY();
+  Watchdog dog(30s, "python error");
+  TempDir d("error");
+  const std::string session = "pynobody_" + std::to_string(getpid());
+  Child water({kPython, kSource + "/python/solverdummy.py", "water", "shm://" + session}, d.dir / "water.log",
+              {"DRENCH_LIBRARY=" DRENCH_LIBRARY, "DRENCH_JOIN_TIMEOUT_MS=300"});
+  ASSERT_EQ(water.wait_for(20s), 3) << water.log();
+  EXPECT_NE(water.log().find("water: participant 'water': no drench-coupler for session '" + session + "'"),
+            std::string::npos)
+      << water.log();
+  EXPECT_EQ(water.log().find("Traceback"), std::string::npos) << water.log();
+  EXPECT_TRUE(leftover_segments(session).empty());
+}
+
+class ExternalRun : public ::testing::TestWithParam<std::string> {};
+
+// The example as a user runs it: drench run starts the Python fluid from the scene's command (finding
+// libdrench.so for it), the reference mesh adapter, and the coupler; the plate stops the water.
+TEST_P(ExternalRun, the_python_example_runs_and_its_summary_shows_contacts) {
+  SKIP_WITHOUT_NUMPY();
+  Watchdog dog(90s, "drench run external_python.json");
+  TempDir d("example_" + GetParam());
+  Child run({kBin + "/drench", "run", kSource + "/examples/external_python.json", "--transport", GetParam(), "--out",
+             (d.dir / "out").string()},
+            d.dir / "run.log", {kDdsConfig, "OMP_NUM_THREADS=1"});
+  ASSERT_EQ(run.wait_for(80s), 0) << run.log();
+  const nlohmann::json sum = read_json(d.dir / "out/summary.json");
+  EXPECT_EQ(sum["transport"], GetParam());
+  EXPECT_GT(sum["coupling"]["contacts"].get<long>(), 0) << sum.dump(2);
+  EXPECT_EQ(sum["leaks"], 0);
+  EXPECT_EQ(sum["windows"], 100);
+  EXPECT_EQ(sum["particles_max"], 100) << "the Python dummy's particles";
+  // The Python fluid reports no energy: no ledger, and the summary says whose figures are missing.
+  EXPECT_EQ(sum["energy"]["unreported"], nlohmann::json::array({"water"}));
+  EXPECT_TRUE(sum["energy"]["excess_max"].is_null());
+  EXPECT_EQ(sum["solvers"]["plate"]["windows"], 100) << "the reference mesh adapter's figures";
+  std::ifstream in(d.dir / "out/logs/water.log");
+  expect_documented_height(std::string(std::istreambuf_iterator<char>(in), {}));
+  EXPECT_TRUE(leftover_segments("external_python-" + std::to_string(run.pid())).empty());
+}
+
+INSTANTIATE_TEST_SUITE_P(Transports, ExternalRun, ::testing::Values("shm", "dds"));
+
+// An external fluid without a command and the reference plate.
+nlohmann::json user_started_scene() {
+  return nlohmann::json::parse(R"({
+    "name": "by_hand",
+    "time": { "dt": 0.001, "end": 0.1 },
+    "coupling": { "thickness": 0.001 },
+    "participants": [
+      { "name": "water", "solver": "external", "role": "fluid" },
+      { "name": "plate", "solver": "mesh", "mesh": { "obj": ")" + kSource + R"(/examples/plate.obj" } }
+    ]
+  })");
+}
+
+// The NAME=value words of the example line drench run prints ("  DRENCH_URI=... YOUR_SOLVER").
+std::vector<std::string> printed_environment(const std::string& log) {
+  const size_t at = log.find("\n  DRENCH_URI=");
+  if (at == std::string::npos) return {};
+  std::istringstream line(log.substr(at + 1, log.find('\n', at + 1) - at - 1));
+  std::vector<std::string> env;
+  for (std::string word; line >> word;)
+    if (word.find('=') != std::string::npos) env.push_back(word);
+  return env;
+}
+
+TEST(ExternalRun, a_participant_without_command_joins_from_the_printed_instructions) {
+  Watchdog dog(60s, "external participant started by hand");
+  TempDir d("by_hand");
+  const fs::path scene = d.write(user_started_scene(), "by_hand.json");
+  Child run({kBin + "/drench", "run", scene.string(), "--out", (d.dir / "out").string(), "--quiet"},
+            d.dir / "run.log");
+  ASSERT_TRUE(run.wait_for_log(" YOUR_SOLVER\n", 20s)) << run.log();
+  const std::vector<std::string> env = printed_environment(run.log());
+  ASSERT_EQ(env.size(), 3u) << run.log();
+  EXPECT_EQ(env[1], "DRENCH_PARTICIPANT=water");
+  // The C++ dummy with an empty URI joins the session $DRENCH_TRANSPORT names.
+  Child water({kBin + "/drench-solverdummy-cpp", env[1].substr(env[1].find('=') + 1)}, d.dir / "water.log", env);
+  ASSERT_EQ(water.wait_for(30s), 0) << water.log() << run.log();
+  ASSERT_EQ(run.wait_for(30s), 0) << run.log();
+  expect_documented_height(water.log());
+  const nlohmann::json sum = read_json(d.dir / "out/summary.json");
+  EXPECT_GT(sum["coupling"]["contacts"].get<long>(), 0);
+  EXPECT_EQ(sum["leaks"], 0);
+  EXPECT_TRUE(leftover_segments("by_hand-" + std::to_string(run.pid())).empty());
+}
+
+// Nobody starts it: the run ends when the join timeout passes, naming the participant that did not join.
+TEST(ExternalRun, a_participant_nobody_starts_ends_the_run_at_the_join_timeout) {
+  Watchdog dog(30s, "external participant never started");
+  TempDir d("nobody");
+  nlohmann::json j = user_started_scene();
+  j["runtime"]["join_timeout_ms"] = 500;
+  const fs::path scene = d.write(j, "nobody.json");
+  Child run({kBin + "/drench", "run", scene.string(), "--out", (d.dir / "out").string()}, d.dir / "run.log");
+  const auto rc = run.wait_for(20s);
+  ASSERT_TRUE(rc) << run.log();
+  EXPECT_NE(*rc, 0) << run.log();
+  EXPECT_NE(run.log().find("participants did not join within 500 ms: water"), std::string::npos) << run.log();
+  EXPECT_TRUE(leftover_segments("by_hand-" + std::to_string(run.pid())).empty());
+}
+
+// A command that fails is a failing child like an adapter: the others are stopped, the run names it.
+TEST(ExternalRun, an_external_command_that_fails_stops_the_run_naming_it) {
+  Watchdog dog(30s, "failing external command");
+  TempDir d("failing");
+  nlohmann::json j = user_started_scene();
+  j["participants"][0]["command"] = {"/bin/sh", "-c", "echo joining {uri} as {name}; exit 7"};
+  const fs::path scene = d.write(j, "failing.json");
+  Child run({kBin + "/drench", "run", scene.string(), "--out", (d.dir / "out").string()}, d.dir / "run.log");
+  ASSERT_EQ(run.wait_for(20s), 1) << run.log();
+  EXPECT_NE(run.log().find("participant 'water' (external: /bin/sh) failed with exit code 7"), std::string::npos)
+      << run.log();
+  // The tail of its log: {uri} and {name} were replaced.
+  EXPECT_NE(run.log().find("joining shm://by_hand-" + std::to_string(run.pid()) + " as water"), std::string::npos)
+      << run.log();
+  EXPECT_TRUE(leftover_segments("by_hand-" + std::to_string(run.pid())).empty());
+}
+
+struct BadEntry {
+  std::string name;
+  nlohmann::json entry;  // participants[0]
+  std::string message;
+};
+
+// drench run and drench check refuse each, exit 2, naming the key and the file; nothing starts.
+TEST(ExternalBadInput, bad_external_entries_are_refused_with_exit_2_naming_the_key) {
+  Watchdog dog(60s, "bad external entries");
+  TempDir d("bad");
+  const std::vector<BadEntry> cases = {
+      {"missing_role", {{"name", "water"}, {"solver", "external"}},
+       "'participants[0].role' is required for an external participant"},
+      {"unknown_role", {{"name", "water"}, {"solver", "external"}, {"role", "gas"}},
+       "'participants[0].role' is 'gas', expected fluid | cloth | mesh"},
+      {"sph_key", {{"name", "water"}, {"solver", "external"}, {"role", "fluid"}, {"spacing", 0.005}},
+       "'participants[0].spacing' is not a key of an external participant"},
+      {"command_not_argv", {{"name", "water"}, {"solver", "external"}, {"role", "fluid"}, {"command", "a.out"}},
+       "'participants[0].command' must be a non-empty array of strings"},
+      {"command_not_found",
+       {{"name", "water"}, {"solver", "external"}, {"role", "fluid"}, {"command", {"no-such-solver-here", "{uri}"}}},
+       "'participants[0].command' starts 'no-such-solver-here', which is not an executable file on PATH"},
+  };
+  for (const BadEntry& c : cases) {
+    nlohmann::json j = user_started_scene();
+    j["participants"][0] = c.entry;
+    const fs::path scene = d.write(j, c.name + ".json"), out = d.dir / ("out_" + c.name);
+    for (const std::string command : {"run", "check"}) {
+      std::vector<std::string> argv = {kBin + "/drench", command, scene.string()};
+      if (command == "run") argv.insert(argv.end(), {"--out", out.string()});
+      Child child(argv, d.dir / (c.name + "_" + command + ".log"));
+      EXPECT_EQ(child.wait_for(20s), 2) << c.name << " " << command << ": " << child.log();
+      EXPECT_NE(child.log().find(scene.string() + ": " + c.message), std::string::npos)
+          << c.name << " " << command << ": " << child.log();
+    }
+    EXPECT_FALSE(fs::exists(out)) << c.name << ": something started";
+  }
+}
+
+}  // namespace
+}  // namespace drench::test

@@ -12,6 +12,21 @@ sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 import drench  # noqa: E402
 
 
+def wetting(p, x, v, inv_mass):
+    """Scenes with wetting: the cloth's new masses for touched particles (0: absorbed, removed) and its
+    drips (new particles, appended). Returns the new x, v, inv_mass and the number of particles removed."""
+    m = p.mass_changes()
+    m = m[m["index"] < len(x)]  # the drips' masses come with them
+    mass = 1.0 / inv_mass
+    mass[m["index"]] = m["mass"]
+    drips = p.emitted()
+    x = np.vstack([x, drips["position"]])
+    v = np.vstack([v, drips["velocity"]])
+    mass = np.concatenate([mass, drips["mass"]])
+    keep = mass > 0
+    return x[keep], v[keep], 1.0 / mass[keep], int(np.count_nonzero(~keep))
+
+
 def main():
     name = sys.argv[1] if len(sys.argv) > 1 else os.environ.get("DRENCH_PARTICIPANT", "water")
     uri = sys.argv[2] if len(sys.argv) > 2 else None
@@ -23,6 +38,7 @@ def main():
     x = np.column_stack([0.01 * (i % 10) - 0.045, np.full(n, 0.02), 0.01 * (i // 10) - 0.045])
     v = np.zeros((n, 3))
     inv_mass = np.full(n, 1.0 / 0.001)  # 1 g particles
+    removed = 0
     try:
         with drench.Participant(name, uri) as p:
             p.declare(drench.FLUID, inv_mass)
@@ -34,13 +50,17 @@ def main():
                 x1[:] = x
                 im[:] = inv_mass
                 c = p.advance()  # blocks; the touched particles' corrected velocities v'
-                vel = c[c["kind"] == drench.VELOCITY]
+                vel = c[(c["kind"] == drench.VELOCITY) & (c["index"] < n)]
                 v[vel["index"]] = vel["value"]
                 x[vel["index"]] = x0[vel["index"]] + w.dt * v[vel["index"]]
+                x, v, inv_mass, absorbed = wetting(p, x, v, inv_mass)
+                n, removed = len(x), removed + absorbed
     except drench.Error as e:
         print(f"{name}: {e}", file=sys.stderr)
         return 3
-    print(f"{name}: done, lowest particle at y = {x[:, 1].min():.6g}")
+    lowest = f"{x[:, 1].min():.6g}" if n else "none"
+    print(f"{name}: done, lowest particle at y = {lowest}; {removed} particles absorbed, {n} left, "
+          f"fluid mass {np.sum(1.0 / inv_mass):.17g} kg")
     return 0
 
 

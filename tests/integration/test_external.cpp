@@ -1,6 +1,6 @@
 // External participants (solver "external") and the Python module (python/drench.py): the Python solver
 // dummy against drench-coupler stops on the C plate at the documented height; errors of the library reach
-// Python naming the peer; `drench run examples/external_python.json` starts the Python fluid from its
+// Python naming the peer; a Python fluid on a wet cloth takes the mass changes; `drench run examples/external_python.json` starts the Python fluid from its
 // command (shm and dds) and the plate stops it; an external participant without a command is started from
 // the instructions drench run prints; bad external entries are refused, exit 2, naming the key.
 // Each test under a watchdog; every child reaped, no segment left.
@@ -101,6 +101,42 @@ TEST(ExternalPython, library_errors_are_python_exceptions_naming_the_peer) {
       << water.log();
   EXPECT_EQ(water.log().find("Traceback"), std::string::npos) << water.log();
   EXPECT_TRUE(leftover_segments(session).empty());
+}
+
+// Wetting with a Python fluid: the reference cloth absorbs water, the coupler sends the fluid its particles'
+// new masses (drench.Participant.mass_changes()), and what the Python fluid holds at the end plus what the
+// cloth absorbed is what it started with (100 particles of 1 g).
+TEST(ExternalPython, a_python_fluid_loses_to_a_wet_cloth_what_the_cloth_absorbs) {
+  SKIP_WITHOUT_NUMPY();
+  Watchdog dog(60s, "python fluid on a wet cloth");
+  TempDir d("wet");
+  const nlohmann::json j = {
+      {"name", "pywet"},
+      {"time", {{"dt", 0.001}, {"end", 0.1}}},
+      {"coupling", {{"thickness", 0.001}}},
+      {"wetting", {{"absorption", 200}, {"capacity", 10}}},
+      {"participants",
+       {{{"name", "water"},
+         {"solver", "external"},
+         {"role", "fluid"},
+         {"command", {kPython, kSource + "/python/solverdummy.py", "{name}", "{uri}"}}},
+        {{"name", "cloth"},
+         {"solver", "cloth"},
+         {"pinned", "corners"},
+         {"mesh", {{"grid", {{"center", {0, 0, 0}}, {"size", {0.2, 0.2}}, {"cells", {10, 10}}, {"normal", "y"}}}}}}}}};
+  Child run({kBin + "/drench", "run", d.write(j, "wet.json").string(), "--out", (d.dir / "out").string(), "--quiet"},
+            d.dir / "run.log", {"OMP_NUM_THREADS=1"});
+  ASSERT_EQ(run.wait_for(50s), 0) << run.log();
+  const nlohmann::json sum = read_json(d.dir / "out/summary.json");
+  const double absorbed = sum["wetting"]["absorbed_mass"].get<double>();
+  EXPECT_GT(absorbed, 1e-3) << "the cloth absorbed nothing: the test tests nothing";
+  EXPECT_TRUE(sum["wetting"]["mass_error"].is_null()) << "drench cannot see an external fluid's books";
+  std::ifstream in(d.dir / "out/logs/water.log");
+  const std::string log(std::istreambuf_iterator<char>(in), {});
+  const size_t at = log.find("fluid mass ");
+  ASSERT_NE(at, std::string::npos) << log;
+  EXPECT_NEAR(std::stod(log.substr(at + 11)) + absorbed, 0.1, 1e-12) << log;
+  EXPECT_TRUE(leftover_segments("pywet-" + std::to_string(run.pid())).empty());
 }
 
 class ExternalRun : public ::testing::TestWithParam<std::string> {};

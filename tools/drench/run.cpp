@@ -523,8 +523,10 @@ int run_scene(const RunOptions& o) {
     // The fluid's books across processes: what the fluid solvers started with and emitted must be in their
     // particles now, behind their kill planes, or in the cloths' node masses (as the cloth solvers see them).
     double in = 0, now = 0;
+    bool complete = true;  // an external solver keeps its books to itself
     for (const auto& p : s.participants) {
       const nlohmann::json& j = sum["solvers"][p.name];
+      complete &= p.solver != "external";
       if (p.solver == "sph" && j.contains("mass")) {
         in += j["mass"].value("initial", 0.0) + j["mass"].value("emitted", 0.0);
         now += j["mass"].value("final", 0.0) + j["mass"].value("killed", 0.0);
@@ -532,8 +534,8 @@ int run_scene(const RunOptions& o) {
       if (p.solver == "cloth") now += j.value("absorbed_mass", 0.0);
     }
     nlohmann::json& w = sum["wetting"];
-    w["mass_error"] = in > 0 ? std::abs(now - in) / in : 0.0;
-    w["fluid_mass_total"] = in;
+    w["mass_error"] = !complete ? nlohmann::json() : nlohmann::json(in > 0 ? std::abs(now - in) / in : 0.0);
+    w["fluid_mass_total"] = complete ? nlohmann::json(in) : nlohmann::json();
   }
   try {
     if (s.surface) sum["surface"] = reconstruct_frames(s, out, o.quiet);

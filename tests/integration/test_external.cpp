@@ -6,6 +6,7 @@
 // Each test under a watchdog; every child reaped, no segment left.
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <fstream>
 #include <nlohmann/json.hpp>
 #include <sstream>
@@ -242,6 +243,33 @@ TEST(ExternalRun, an_external_command_that_fails_stops_the_run_naming_it) {
   // The tail of its log: {uri} and {name} were replaced.
   EXPECT_NE(run.log().find("joining shm://by_hand-" + std::to_string(run.pid()) + " as water"), std::string::npos)
       << run.log();
+  EXPECT_TRUE(leftover_segments("by_hand-" + std::to_string(run.pid())).empty());
+}
+
+// Ctrl-C stops an external command as it stops the adapters: a solver that never joins (sleep) is ended,
+// reaped, and the run exits 130.
+TEST(ExternalRun, ctrl_c_stops_an_external_command) {
+  Watchdog dog(30s, "Ctrl-C with an external command");
+  TempDir d("interrupt");
+  nlohmann::json j = user_started_scene();
+  j["participants"][0]["command"] = {"sleep", "60"};
+  const fs::path scene = d.write(j, "interrupt.json");
+  Child run({kBin + "/drench", "run", scene.string(), "--out", (d.dir / "out").string()}, d.dir / "run.log");
+  const fs::path proc = "/proc/" + std::to_string(run.pid()) + "/task/" + std::to_string(run.pid()) + "/children";
+  std::string children;
+  for (auto end = std::chrono::steady_clock::now() + 10s;
+       std::count(children.begin(), children.end(), ' ') < 3 && std::chrono::steady_clock::now() < end;) {
+    std::this_thread::sleep_for(20ms);
+    std::ifstream in(proc);
+    children.assign(std::istreambuf_iterator<char>(in), {});
+  }
+  std::vector<pid_t> pids;
+  for (std::istringstream in(children); in;)
+    if (pid_t p; in >> p) pids.push_back(p);
+  ASSERT_EQ(pids.size(), 3u) << "coupler, sleep, drench-mesh: " << children;
+  run.signal(SIGINT);
+  ASSERT_EQ(run.wait_for(15s), 130) << run.log();
+  for (pid_t p : pids) EXPECT_FALSE(fs::exists("/proc/" + std::to_string(p))) << p << " still exists";
   EXPECT_TRUE(leftover_segments("by_hand-" + std::to_string(run.pid())).empty());
 }
 

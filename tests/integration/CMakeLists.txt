@@ -34,6 +34,7 @@ if(NOT DRENCH_PKG_CONFIG_EXECUTABLE)
   set(DRENCH_PKG_CONFIG_EXECUTABLE "")
 endif()
 target_link_libraries(test_install PRIVATE drench_version)
+target_link_libraries(test_runtime PRIVATE drench_version)
 target_compile_definitions(test_install PRIVATE
   DRENCH_BUILD_DIR="${CMAKE_BINARY_DIR}"
   DRENCH_CMAKE="${CMAKE_COMMAND}"

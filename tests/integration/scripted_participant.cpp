@@ -22,7 +22,7 @@ using namespace drench;
 namespace tr = drench::transport;
 
 int main(int argc, char** argv) {
-  std::string name, uri, role = "fluid", record;
+  std::string name, uri, role = "fluid", record, library;
   int points = 200, grow = 0, cells = 12;
   long version = tr::kProtocolVersion, nan_at = -1, inf_at = -1, wrong_count_at = -1, hang_at = -1, freeze_at = -1,
        kill_at = -1;
@@ -46,6 +46,7 @@ int main(int argc, char** argv) {
     else if (a == "--seed") seed = std::stoull(next());
     else if (a == "--record") record = next();
     else if (a == "--version") version = std::stol(next());
+    else if (a == "--library-version") library = next();  // MAJOR.MINOR.PATCH
     else if (a == "--bad-triangle") bad_triangle = true;
     else if (a == "--nan-at") nan_at = std::stol(next());
     else if (a == "--inf-at") inf_at = std::stol(next());
@@ -73,6 +74,8 @@ int main(int argc, char** argv) {
     decl.name = name;
     decl.role = s.role;
     decl.protocol_version = static_cast<uint32_t>(version);
+    if (unsigned v[3]; !library.empty() && std::sscanf(library.c_str(), "%u.%u.%u", &v[0], &v[1], &v[2]) == 3)
+      decl.library_version = tr::pack_version(v[0], v[1], v[2]);
     decl.points = s.x.size();
     for (const Tri& t : s.triangles) decl.triangles.push_back({t[0], t[1], t[2]});
     if (bad_triangle && !decl.triangles.empty()) decl.triangles[0][1] = static_cast<int32_t>(s.x.size() + 5);

@@ -15,6 +15,7 @@
 #include "child_process.hpp"
 #include "drench/coupling/coupler.hpp"
 #include "drench/transport/link.hpp"
+#include "drench/version.h"
 #include "scripted.hpp"
 
 namespace drench::test {
@@ -338,6 +339,12 @@ void refused(const std::string& transport, const Peer& intruder, const std::stri
 TEST_P(Fault, wrong_protocol_version_is_refused_naming_the_field) {
   Watchdog dog(40s, "version");
   refused(GetParam(), {"water", "sph", "fluid", {"--version", "99"}}, "participant 'water': field 'protocol_version' is 99");
+}
+// A participant whose library is another drench version (the same protocol): refused naming both.
+TEST_P(Fault, library_of_another_version_is_refused_naming_both) {
+  Watchdog dog(40s, "library version");
+  refused(GetParam(), {"water", "sph", "fluid", {"--library-version", "0.99.0"}},
+          "participant 'water': field 'library_version' is 0.99.0, the daemon is drench " DRENCH_VERSION_STRING);
 }
 TEST_P(Fault, unknown_participant_is_refused) {
   Watchdog dog(40s, "unknown");

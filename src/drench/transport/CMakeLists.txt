@@ -3,7 +3,7 @@
 find_package(Threads REQUIRED)
 add_library(drench_transport protocol.cpp link.cpp shm_link.cpp dds_link.cpp)
 target_include_directories(drench_transport PUBLIC ${PROJECT_SOURCE_DIR}/src)
-target_link_libraries(drench_transport PUBLIC Boost::headers PRIVATE Threads::Threads rt)
+target_link_libraries(drench_transport PUBLIC Boost::headers PRIVATE Threads::Threads rt drench_version)
 set_target_properties(drench_transport PROPERTIES POSITION_INDEPENDENT_CODE ON)
 if(EXISTS ${PROJECT_SOURCE_DIR}/idl/drench.idl)
   idlc_generate(TARGET drench_idl FILES ${PROJECT_SOURCE_DIR}/idl/drench.idl)

@@ -291,6 +291,7 @@ class DdsParticipantLink final : public ParticipantLink {
     w.name = const_cast<char*>(d.name.c_str());
     w.role = static_cast<uint32_t>(d.role);
     w.protocol_version = d.protocol_version;
+    w.library_version = d.library_version;
     w.points = d.points;
     w.repeats = d.repeats;
     w.pid = static_cast<int32_t>(::getpid());
@@ -695,6 +696,7 @@ class DdsCouplerLink final : public CouplerLink {
     d.name = w.name ? w.name : "";
     d.role = static_cast<Role>(w.role);
     d.protocol_version = w.protocol_version;
+    d.library_version = w.library_version;
     d.points = w.points;
     d.repeats = w.repeats;
     d.triangles.resize(w.triangles._length / 3);

@@ -2,6 +2,8 @@
 
 #include <cmath>
 
+#include "drench/version.h"
+
 namespace drench::transport {
 
 const char* to_string(Role r) {
@@ -30,12 +32,26 @@ bool valid_name(const std::string& s) {
   return true;
 }
 
+uint32_t pack_version(uint32_t major, uint32_t minor, uint32_t patch) {
+  return (major & 0xffff) << 16 | (minor & 0xff) << 8 | (patch & 0xff);
+}
+
+uint32_t library_version() { return pack_version(DRENCH_VERSION_MAJOR, DRENCH_VERSION_MINOR, DRENCH_VERSION_PATCH); }
+
+std::string version_string(uint32_t v) {
+  return std::to_string(v >> 16) + "." + std::to_string((v >> 8) & 0xff) + "." + std::to_string(v & 0xff);
+}
+
 std::string check_declaration(const Declaration& d) {
   const std::string who = "participant '" + d.name + "': ";
   if (!valid_name(d.name)) return who + "field 'name' must be 1-47 of [A-Za-z0-9_-]";
   if (d.protocol_version != kProtocolVersion)
     return who + "field 'protocol_version' is " + std::to_string(d.protocol_version) + ", the daemon speaks " +
            std::to_string(kProtocolVersion);
+  if (d.library_version >> 8 != library_version() >> 8)
+    return who + "field 'library_version' is " + version_string(d.library_version) + ", the daemon is drench " +
+           version_string(library_version()) + " (a participant needs the same major.minor: rebuild it against " +
+           "this drench)";
   if (d.role != Role::fluid && d.role != Role::cloth && d.role != Role::kinematic)
     return who + "field 'role' is " + std::to_string(static_cast<uint32_t>(d.role)) + ", not fluid|cloth|kinematic";
   if (d.role == Role::fluid && !d.triangles.empty()) return who + "field 'triangles': a fluid has none";

@@ -21,7 +21,15 @@
 
 namespace drench::transport {
 
-inline constexpr uint32_t kProtocolVersion = 3;  // 2: corrections carry a kind (mass changes); 3: repeats
+// 2: corrections carry a kind (mass changes); 3: repeats; 4: declarations carry the library version
+inline constexpr uint32_t kProtocolVersion = 4;
+
+// The drench version a participant's library is (DRENCH_VERSION_* of drench/version.h), packed as
+// major << 16 | minor << 8 | patch. The daemon accepts the same major.minor (0.x: a minor version may change
+// what the library does, as drenchConfigVersion.cmake's SameMinorVersion says).
+uint32_t library_version();
+uint32_t pack_version(uint32_t major, uint32_t minor, uint32_t patch);
+std::string version_string(uint32_t packed);  // "MAJOR.MINOR.PATCH"
 
 enum class Role : uint32_t { fluid = 1, cloth = 2, kinematic = 3 };
 const char* to_string(Role r);
@@ -33,6 +41,7 @@ struct Declaration {
   std::string name;
   Role role = Role::fluid;
   uint32_t protocol_version = kProtocolVersion;
+  uint32_t library_version = transport::library_version();
   uint64_t points = 0;                     // point count of the first window (may change later)
   bool repeats = false;  // can restore its state from a window's start and redo the window (implicit coupling)
   std::vector<std::array<int32_t, 3>> triangles;  // #T vertex indices; empty for a fluid

@@ -100,6 +100,8 @@ struct DataHeader {
   uint64_t flags;   // bit 0: the participant repeats windows (Declaration::repeats)
   uint64_t repeat;  // with the corrections: the repeat the daemon asks for (0: none)
   uint64_t bytes;   // size of the whole segment
+  uint32_t library_version;  // Declaration::library_version
+  uint32_t unused;
 };
 
 struct DataLayout {
@@ -588,6 +590,7 @@ class ShmParticipant final : public ParticipantLink {
     DataHeader* h = header_of(seg);
     h->magic = kDataMagic;
     h->protocol_version = decl_.protocol_version;
+    h->library_version = decl_.library_version;
     h->role = static_cast<uint32_t>(decl_.role);
     h->capacity = capacity;
     h->declared_points = decl_.points;
@@ -858,6 +861,7 @@ class ShmCoupler final : public CouplerLink {
       return e.what();
     }
     d.protocol_version = c.h.protocol_version;
+    d.library_version = c.h.library_version;
     d.role = static_cast<Role>(c.h.role);
     d.points = c.h.declared_points;
     d.repeats = (c.h.flags & 1) != 0;

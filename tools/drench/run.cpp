@@ -191,6 +191,10 @@ fs::path find_program(const std::string& program) {
   return {};
 }
 
+void replace_all(std::string& text, const std::string& key, const std::string& value) {
+  for (size_t at = 0; (at = text.find(key, at)) != std::string::npos; at += value.size()) text.replace(at, key.size(), value);
+}
+
 // Every external participant's command with its program found and {scene_dir} replaced (empty for the
 // others and for an external participant the user starts): refused like any bad scene, before anything
 // starts.
@@ -206,9 +210,7 @@ std::vector<std::vector<std::string>> external_commands(const scene::Scene& s) {
                         (p.command[0].find('/') == std::string::npos ? " on PATH" : ""));
     out[i] = p.command;
     out[i][0] = program.string();
-    for (std::string& a : out[i])
-      for (size_t at; (at = a.find("{scene_dir}")) != std::string::npos;)
-        a.replace(at, 11, s.file.parent_path().string());
+    for (std::string& a : out[i]) replace_all(a, "{scene_dir}", s.file.parent_path().string());
   }
   return out;
 }
@@ -225,9 +227,10 @@ std::vector<std::string> external_environment(const std::string& name, const std
 }
 
 std::vector<std::string> with_session(std::vector<std::string> argv, const std::string& name, const std::string& uri) {
-  for (std::string& a : argv)
-    for (const auto& [key, value] : {std::pair{std::string("{uri}"), uri}, std::pair{std::string("{name}"), name}})
-      for (size_t at = 0; (at = a.find(key, at)) != std::string::npos; at += value.size()) a.replace(at, key.size(), value);
+  for (std::string& a : argv) {
+    replace_all(a, "{uri}", uri);
+    replace_all(a, "{name}", name);
+  }
   return argv;
 }
 
@@ -336,6 +339,30 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
   return e;
 }
 
+// One process per participant after the daemon (ps[0]): the reference adapters, the external participants'
+// commands; for an external participant without one, how to start it.
+void start_participants(const scene::Scene& s, const std::vector<std::vector<std::string>>& commands,
+                        const std::string& uri, const fs::path& out, const std::vector<std::string>& sets,
+                        std::vector<Process>& ps) {
+  const fs::path bin = own_bin_dir();
+  for (size_t i = 0; i < s.participants.size(); ++i) {
+    const auto& p = s.participants[i];
+    const fs::path log = out / "logs" / (p.name + ".log");
+    if (p.solver != "external") {
+      ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", log, -1, std::nullopt});
+      std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant",
+                                       p.name, "--uri", uri, "--out", out.string()};
+      argv.insert(argv.end(), sets.begin(), sets.end());
+      ps.back().start(argv);
+    } else if (!commands[i].empty()) {
+      ps.push_back({"participant '" + p.name + "' (external: " + commands[i][0] + ")", log, -1, std::nullopt});
+      ps.back().start(with_session(commands[i], p.name, uri), external_environment(p.name, uri));
+    } else {
+      print_join_instructions(s, p, uri);
+    }
+  }
+}
+
 }  // namespace
 
 int check_scene(const RunOptions& o) {
@@ -424,22 +451,7 @@ int run_scene(const RunOptions& o) {
   std::signal(SIGTERM, on_interrupt);
   try {
     ps[0].start(daemon);
-    for (size_t i = 0; i < s.participants.size(); ++i) {
-      const auto& p = s.participants[i];
-      const fs::path log = out / "logs" / (p.name + ".log");
-      if (p.solver != "external") {
-        ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", log, -1, std::nullopt});
-        std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant",
-                                         p.name, "--uri", uri, "--out", out.string()};
-        argv.insert(argv.end(), sets.begin(), sets.end());
-        ps.back().start(argv);
-      } else if (!commands[i].empty()) {
-        ps.push_back({"participant '" + p.name + "' (external: " + commands[i][0] + ")", log, -1, std::nullopt});
-        ps.back().start(with_session(commands[i], p.name, uri), external_environment(p.name, uri));
-      } else {
-        print_join_instructions(s, p, uri);
-      }
-    }
+    start_participants(s, commands, uri, out, sets, ps);
   } catch (const std::exception& e) {
     std::cerr << "drench run: " << e.what() << "\n";
     stop_all(ps, std::chrono::milliseconds(2000));

@@ -1,8 +1,9 @@
 #!/usr/bin/env python3
-"""solverdummy.py [NAME [URI]]: the smallest fluid participant, in Python (examples/solverdummy.cpp's twin).
+"""solverdummy.py [NAME [URI]] [--apply]: the smallest fluid participant, in Python (examples/solverdummy.cpp's twin).
 100 particles of 1 g fall under gravity (explicit Euler); drench-coupler keeps them from passing through
 whatever mesh the scene puts below. NAME and URI default to $DRENCH_PARTICIPANT and $DRENCH_URI (drench run
-sets both for the external participants it starts)."""
+sets both for the external participants it starts). --apply: the library applies the corrected velocities
+(Participant.advance_apply) instead of this script."""
 import os
 import sys
 
@@ -28,8 +29,10 @@ def wetting(p, x, v, inv_mass):
 
 
 def main():
-    name = sys.argv[1] if len(sys.argv) > 1 else os.environ.get("DRENCH_PARTICIPANT", "water")
-    uri = sys.argv[2] if len(sys.argv) > 2 else None
+    apply = "--apply" in sys.argv
+    args = [a for a in sys.argv[1:] if a != "--apply"]
+    name = args[0] if args else os.environ.get("DRENCH_PARTICIPANT", "water")
+    uri = args[1] if len(args) > 1 else None
     if name == "--version":
         print("solverdummy.py, running libdrench", drench.version())
         return 0
@@ -49,10 +52,13 @@ def main():
                 x += w.dt * v
                 x1[:] = x
                 im[:] = inv_mass
-                c = p.advance()  # blocks; the touched particles' corrected velocities v'
-                vel = c[(c["kind"] == drench.VELOCITY) & (c["index"] < n)]
-                v[vel["index"]] = vel["value"]
-                x[vel["index"]] = x0[vel["index"]] + w.dt * v[vel["index"]]
+                if apply:  # x = x0 + dt v', v = v' where touched, by the library
+                    p.advance_apply(x, v)
+                else:
+                    c = p.advance()  # blocks; the touched particles' corrected velocities v'
+                    vel = c[(c["kind"] == drench.VELOCITY) & (c["index"] < n)]
+                    v[vel["index"]] = vel["value"]
+                    x[vel["index"]] = x0[vel["index"]] + w.dt * v[vel["index"]]
                 x, v, inv_mass, absorbed = wetting(p, x, v, inv_mass)
                 n, removed = len(x), removed + absorbed
     except drench.Error as e:

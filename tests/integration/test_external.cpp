@@ -66,16 +66,21 @@ void expect_documented_height(const std::string& log) {
   EXPECT_NEAR(std::stod(log.substr(at + 23)), 0.000997, 1e-6) << log;
 }
 
-TEST(ExternalPython, the_python_dummy_stops_on_the_c_plate_at_the_documented_height) {
+// Both ways of taking the corrections: the record array (numpy) and advance_apply (the library).
+class ExternalPythonDummy : public ::testing::TestWithParam<std::string> {};
+
+TEST_P(ExternalPythonDummy, stops_on_the_c_plate_at_the_documented_height) {
   SKIP_WITHOUT_NUMPY();
   Watchdog dog(60s, "python dummy");
-  TempDir d("dummy");
-  const std::string session = "pydummy_" + std::to_string(getpid()), uri = "shm://" + session;
+  TempDir d("dummy" + GetParam());
+  const std::string session = "pydummy" + GetParam() + "_" + std::to_string(getpid()), uri = "shm://" + session;
   const std::vector<std::string> env = {"DRENCH_LIBRARY=" DRENCH_LIBRARY};
   Child daemon({kBin + "/drench-coupler", kSource + "/examples/dummy_plate.json", "--uri", uri, "--summary",
                 (d.dir / "summary.json").string()},
                d.dir / "coupler.log");
-  Child water({kPython, kSource + "/python/solverdummy.py", "water", uri}, d.dir / "water.log", env);
+  std::vector<std::string> argv = {kPython, kSource + "/python/solverdummy.py", "water", uri};
+  if (GetParam() == "apply") argv.push_back("--apply");
+  Child water(argv, d.dir / "water.log", env);
   Child plate({kBin + "/drench-solverdummy-c", "plate", uri}, d.dir / "plate.log");
   ASSERT_EQ(daemon.wait_for(40s), 0) << daemon.log();
   ASSERT_EQ(water.wait_for(10s), 0) << water.log();
@@ -87,6 +92,8 @@ TEST(ExternalPython, the_python_dummy_stops_on_the_c_plate_at_the_documented_hei
   EXPECT_GT(sum["coupling"]["contacts"].get<long>(), 0);
   EXPECT_TRUE(leftover_segments(session).empty());
 }
+
+INSTANTIATE_TEST_SUITE_P(Corrections, ExternalPythonDummy, ::testing::Values("records", "apply"));
 
 // drench_last_error() becomes the exception's text: here the missing peer, drench-coupler.
 TEST(ExternalPython, library_errors_are_python_exceptions_naming_the_peer) {

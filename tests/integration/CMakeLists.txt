@@ -34,6 +34,7 @@ if(NOT DRENCH_PKG_CONFIG_EXECUTABLE)
   set(DRENCH_PKG_CONFIG_EXECUTABLE "")
 endif()
 target_link_libraries(test_install PRIVATE drench_version)
+target_link_libraries(test_runtime PRIVATE drench_version)
 target_compile_definitions(test_install PRIVATE
   DRENCH_BUILD_DIR="${CMAKE_BINARY_DIR}"
   DRENCH_CMAKE="${CMAKE_COMMAND}"
@@ -61,3 +62,10 @@ add_test(NAME dds_session_across_three_network_namespaces
   COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/multihost_dds.sh ${CMAKE_BINARY_DIR}/bin ${PROJECT_SOURCE_DIR})
 set_tests_properties(dds_session_across_three_network_namespaces
   PROPERTIES LABELS "integration;fault" SKIP_RETURN_CODE 77 TIMEOUT 180)
+
+# External participants and the Python module (test_external.cpp): Debian's python3 with python3-numpy (the
+# tests skip, saying so, where numpy is missing), drench run and the reference mesh adapter.
+set(DRENCH_PYTHON /usr/bin/python3 CACHE FILEPATH "The Python (with numpy) the Python tests run")
+target_compile_definitions(test_external PRIVATE DRENCH_PYTHON="${DRENCH_PYTHON}"
+  DRENCH_LIBRARY="$<TARGET_FILE:drench_participant>")
+add_dependencies(test_external drench drench-mesh drench_participant)

@@ -13,6 +13,7 @@
 #include <cstring>
 #include <fstream>
 #include <stdexcept>
+#include <string_view>
 #include <thread>
 
 extern char** environ;
@@ -29,16 +30,25 @@ fs::path own_bin_dir() {
 
 // fork + exec rather than posix_spawn, which cannot set PR_SET_PDEATHSIG; a CLOEXEC pipe brings exec's
 // errno back.
-void Process::start(const std::vector<std::string>& argv) {
+void Process::start(const std::vector<std::string>& argv, const std::vector<std::string>& env) {
   std::vector<char*> args;
   for (const auto& a : argv) args.push_back(const_cast<char*>(a.c_str()));
   args.push_back(nullptr);
+  std::vector<char*> envp;
+  for (char** e = environ; *e; ++e) {
+    const std::string_view entry = *e;
+    bool replaced = false;
+    for (const auto& x : env) replaced |= entry.substr(0, entry.find('=') + 1) == x.substr(0, x.find('=') + 1);
+    if (!replaced) envp.push_back(*e);
+  }
+  for (const auto& x : env) envp.push_back(const_cast<char*>(x.c_str()));
+  envp.push_back(nullptr);
   int report[2];
   if (pipe2(report, O_CLOEXEC) != 0)
     throw std::runtime_error("cannot start " + argv[0] + ": " + std::strerror(errno));
   const pid_t launcher = getpid();
   pid = fork();
-  if (pid == 0) exec_child(args.data(), launcher, report[1]);  // never returns
+  if (pid == 0) exec_child(args.data(), envp.data(), launcher, report[1]);  // never returns
   const int fork_errno = errno;
   close(report[1]);
   int child_errno = 0;
@@ -53,7 +63,7 @@ void Process::start(const std::vector<std::string>& argv) {
 }
 
 // Between fork and exec: async-signal-safe calls only.
-void Process::exec_child(char* const* args, pid_t launcher, int report) const {
+void Process::exec_child(char* const* args, char* const* envp, pid_t launcher, int report) const {
   // The launcher's own handler would swallow a SIGTERM that comes before exec: the default kills.
   ::signal(SIGINT, SIG_DFL);
   ::signal(SIGTERM, SIG_DFL);
@@ -68,7 +78,7 @@ void Process::exec_child(char* const* args, pid_t launcher, int report) const {
   }
   if (in > 2) close(in);
   if (out > 2) close(out);
-  execve(args[0], args, environ);
+  execve(args[0], args, envp);
   const int e = errno;
   (void)!write(report, &e, sizeof e);
   _exit(127);
@@ -76,6 +86,7 @@ void Process::exec_child(char* const* args, pid_t launcher, int report) const {
 
 bool Process::poll() {
   if (status) return true;
+  if (pid <= 0) return true;  // never started: nothing to wait for (waitpid(-1) would reap another child)
   int st = 0;
   if (waitpid(pid, &st, WNOHANG) == pid) status = WIFEXITED(st) ? WEXITSTATUS(st) : 128 + WTERMSIG(st);
   return status.has_value();

@@ -24,8 +24,9 @@ struct Process {
 
   // Starts argv (argv[0] a path). Children get their own process group, so a terminal's Ctrl-C reaches only
   // the launcher, which then stops them in order. Each child also gets SIGTERM when the launcher dies
-  // (PR_SET_PDEATHSIG). Throws std::runtime_error naming argv[0] when it cannot be started.
-  void start(const std::vector<std::string>& argv);
+  // (PR_SET_PDEATHSIG). `env`: NAME=value entries the child gets on top of the launcher's environment
+  // (they replace its own). Throws std::runtime_error naming argv[0] when it cannot be started.
+  void start(const std::vector<std::string>& argv, const std::vector<std::string>& env = {});
   // True once the child has ended (status set); never blocks.
   bool poll();
   void signal(int sig) const;
@@ -33,7 +34,7 @@ struct Process {
   std::string tail(size_t lines) const;
 
  private:
-  [[noreturn]] void exec_child(char* const* args, pid_t launcher, int report) const;
+  [[noreturn]] void exec_child(char* const* args, char* const* envp, pid_t launcher, int report) const;
 };
 
 // Stops every child still running: SIGTERM, then SIGKILL after `grace`.

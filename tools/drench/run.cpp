@@ -71,6 +71,73 @@ std::string format_seconds(double s) {
   return buf;
 }
 
+// A program as a shell finds it: a name without '/' on PATH, else the path itself; empty when it is not an
+// executable file.
+fs::path find_program(const std::string& program) {
+  std::error_code ec;
+  const auto runnable = [&](const fs::path& f) { return fs::is_regular_file(f, ec) && access(f.c_str(), X_OK) == 0; };
+  if (program.find('/') != std::string::npos) return runnable(program) ? fs::absolute(program) : fs::path();
+  const char* path = std::getenv("PATH");
+  std::istringstream dirs(path ? path : "");
+  for (std::string d; std::getline(dirs, d, ':');)
+    if (!d.empty() && runnable(fs::path(d) / program)) return fs::path(d) / program;
+  return {};
+}
+
+void replace_all(std::string& text, const std::string& key, const std::string& value) {
+  for (size_t at = 0; (at = text.find(key, at)) != std::string::npos; at += value.size()) text.replace(at, key.size(), value);
+}
+
+// Every external participant's command with its program found and {scene_dir} replaced (empty for the
+// others and for an external participant the user starts): refused like any bad scene, before anything
+// starts.
+std::vector<std::vector<std::string>> external_commands(const scene::Scene& s) {
+  std::vector<std::vector<std::string>> out(s.participants.size());
+  for (size_t i = 0; i < s.participants.size(); ++i) {
+    const scene::ParticipantSpec& p = s.participants[i];
+    if (p.command.empty()) continue;
+    const fs::path program = find_program(p.command[0]);
+    if (program.empty())
+      scene::refuse(s.file, "participants[" + std::to_string(i) + "].command",
+                    "starts '" + p.command[0] + "', which is not an executable file" +
+                        (p.command[0].find('/') == std::string::npos ? " on PATH" : ""));
+    out[i] = p.command;
+    out[i][0] = program.string();
+    for (std::string& a : out[i]) replace_all(a, "{scene_dir}", s.file.parent_path().string());
+  }
+  return out;
+}
+
+// What an external participant gets to join: {uri} and {name} in its argv, DRENCH_URI and DRENCH_PARTICIPANT
+// (and DRENCH_TRANSPORT, which the adapter API reads for an empty URI) in its environment, and DRENCH_LIBRARY
+// (the libdrench.so next to drench run's binaries, for ctypes) unless the user set one.
+std::vector<std::string> external_environment(const std::string& name, const std::string& uri) {
+  std::vector<std::string> env = {"DRENCH_URI=" + uri, "DRENCH_PARTICIPANT=" + name, "DRENCH_TRANSPORT=" + uri};
+  if (!std::getenv("DRENCH_LIBRARY"))
+    env.push_back("DRENCH_LIBRARY=" +
+                  (own_bin_dir() / DRENCH_LIB_DIR_FROM_BIN / "libdrench.so").lexically_normal().string());
+  return env;
+}
+
+std::vector<std::string> with_session(std::vector<std::string> argv, const std::string& name, const std::string& uri) {
+  for (std::string& a : argv) {
+    replace_all(a, "{uri}", uri);
+    replace_all(a, "{name}", name);
+  }
+  return argv;
+}
+
+// How to start an external participant that has no command: the session and the name to join with.
+void print_join_instructions(const scene::Scene& s, const scene::ParticipantSpec& p, const std::string& uri) {
+  std::cerr << "drench run: participant '" << p.name << "' (external, role " << p.role
+            << ") has no command: start it now, within runtime.join_timeout_ms = " << s.runtime.join_timeout_ms
+            << " ms, joining session " << uri << " as '" << p.name << "'; for example\n"
+            << "  DRENCH_URI=" << uri << " DRENCH_PARTICIPANT=" << p.name << " DRENCH_TRANSPORT=" << uri;
+  if (const char* dds = std::getenv("CYCLONEDDS_URI"); dds && uri.rfind("dds:", 0) == 0)
+    std::cerr << " CYCLONEDDS_URI=" << dds;
+  std::cerr << " YOUR_SOLVER\n" << std::flush;
+}
+
 // Reconstructs every particle frame against the cloth frames of the same number (DESIGN §1, §4).
 nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bool quiet) {
   const auto start = Clock::now();
@@ -89,7 +156,7 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
       std::vector<Vec3> cloth_v;
       std::vector<Tri> cloth_t;
       for (const auto& q : s.participants) {
-        if (q.solver == "sph") continue;
+        if (q.role == "fluid") continue;
         char mesh_name[64];
         std::snprintf(mesh_name, sizeof mesh_name, "%s_%05d.obj", q.name.c_str(), f);
         if (!fs::exists(out / "frames" / mesh_name)) continue;
@@ -134,17 +201,23 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
   auto larger = [](nlohmann::json& a, const nlohmann::json& b) {
     if (b.is_number() && (!a.is_number() || b.get<double>() > a.get<double>())) a = b;
   };
+  nlohmann::json unreported = nlohmann::json::array();  // external solvers: drench knows nothing of their energy
   for (const auto& p : s.participants) {
     const nlohmann::json& j = sum["solvers"][p.name];
     if (j.contains("energy")) parts.push_back(energy::Series::from_json(j["energy"]));
+    else if (p.solver == "external") unreported.push_back(p.name);
     if (j.contains("speed_bound")) {
       larger(speed_max, j["speed_bound"].value("max", nlohmann::json()));
       larger(speed_p99, j["speed_bound"].value("p99", nlohmann::json()));
     }
     if (j.contains("stretch_max")) larger(stretch, j["stretch_max"]);
   }
-  const std::vector<energy::Sample> samples = energy::ledger_samples(parts);
-  nlohmann::json e = energy::combine_ledger(parts, samples, s.gravity);
+  // Without every participant's books the totals say nothing: no ledger then (null figures, a csv without
+  // rows), only the figures of the solvers that reported.
+  const std::vector<energy::Sample> samples =
+      unreported.empty() ? energy::ledger_samples(parts) : std::vector<energy::Sample>();
+  nlohmann::json e = energy::combine_ledger(unreported.empty() ? parts : std::vector<energy::Series>(), samples, s.gravity);
+  if (!unreported.empty()) e["unreported"] = unreported;
   std::ofstream f(csv);
   f.precision(10);
   f << "windows_done,t,kinetic,potential,elastic,work_in,work_out,excess\n";
@@ -174,11 +247,36 @@ long clear_earlier_run(const fs::path& out, std::error_code& ec) {
   return removed;
 }
 
+// One process per participant after the daemon (ps[0]): the reference adapters, the external participants'
+// commands; for an external participant without one, how to start it.
+void start_participants(const scene::Scene& s, const std::vector<std::vector<std::string>>& commands,
+                        const std::string& uri, const fs::path& out, const std::vector<std::string>& sets,
+                        std::vector<Process>& ps) {
+  const fs::path bin = own_bin_dir();
+  for (size_t i = 0; i < s.participants.size(); ++i) {
+    const auto& p = s.participants[i];
+    const fs::path log = out / "logs" / (p.name + ".log");
+    if (p.solver != "external") {
+      ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", log, -1, std::nullopt});
+      std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant",
+                                       p.name, "--uri", uri, "--out", out.string()};
+      argv.insert(argv.end(), sets.begin(), sets.end());
+      ps.back().start(argv);
+    } else if (!commands[i].empty()) {
+      ps.push_back({"participant '" + p.name + "' (external: " + commands[i][0] + ")", log, -1, std::nullopt});
+      ps.back().start(with_session(commands[i], p.name, uri), external_environment(p.name, uri));
+    } else {
+      print_join_instructions(s, p, uri);
+    }
+  }
+}
+
 }  // namespace
 
 int check_scene(const RunOptions& o) {
   try {
     const scene::Scene s = scene::load_scene(o.scene, o.overrides);
+    external_commands(s);
     const scene::ResourceEstimate e = scene::estimate_resources(s);
     const scene::RuntimeSpec& r = s.runtime;
     std::printf(
@@ -198,8 +296,10 @@ int run_scene(const RunOptions& o) {
   const auto started = Clock::now();
   // 1. The whole scene first: nothing starts on bad input.
   scene::Scene s;
+  std::vector<std::vector<std::string>> commands;  // external participants' argv
   try {
     s = scene::load_scene(o.scene, o.overrides);  // meshes and resources included (scene/limits.hpp)
+    commands = external_commands(s);
   } catch (const scene::SceneError& e) {
     std::cerr << "drench run: " << e.what() << "\n";
     return 2;
@@ -257,19 +357,11 @@ int run_scene(const RunOptions& o) {
                                      std::to_string(getpid())};
   if (!o.verify) daemon.push_back("--no-verify");
   daemon.insert(daemon.end(), sets.begin(), sets.end());
-  for (const auto& p : s.participants)
-    ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", out / "logs" / (p.name + ".log"), -1, std::nullopt});
   std::signal(SIGINT, on_interrupt);
   std::signal(SIGTERM, on_interrupt);
   try {
     ps[0].start(daemon);
-    for (size_t i = 0; i < s.participants.size(); ++i) {
-      const auto& p = s.participants[i];
-      std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant", p.name,
-                                       "--uri", uri, "--out", out.string()};
-      argv.insert(argv.end(), sets.begin(), sets.end());
-      ps[i + 1].start(argv);
-    }
+    start_participants(s, commands, uri, out, sets, ps);
   } catch (const std::exception& e) {
     std::cerr << "drench run: " << e.what() << "\n";
     stop_all(ps, std::chrono::milliseconds(2000));
@@ -353,8 +445,10 @@ int run_scene(const RunOptions& o) {
     // The fluid's books across processes: what the fluid solvers started with and emitted must be in their
     // particles now, behind their kill planes, or in the cloths' node masses (as the cloth solvers see them).
     double in = 0, now = 0;
+    bool complete = true;  // an external solver keeps its books to itself
     for (const auto& p : s.participants) {
       const nlohmann::json& j = sum["solvers"][p.name];
+      complete &= p.solver != "external";
       if (p.solver == "sph" && j.contains("mass")) {
         in += j["mass"].value("initial", 0.0) + j["mass"].value("emitted", 0.0);
         now += j["mass"].value("final", 0.0) + j["mass"].value("killed", 0.0);
@@ -362,8 +456,8 @@ int run_scene(const RunOptions& o) {
       if (p.solver == "cloth") now += j.value("absorbed_mass", 0.0);
     }
     nlohmann::json& w = sum["wetting"];
-    w["mass_error"] = in > 0 ? std::abs(now - in) / in : 0.0;
-    w["fluid_mass_total"] = in;
+    w["mass_error"] = !complete ? nlohmann::json() : nlohmann::json(in > 0 ? std::abs(now - in) / in : 0.0);
+    w["fluid_mass_total"] = complete ? nlohmann::json(in) : nlohmann::json();
   }
   try {
     if (s.surface) sum["surface"] = reconstruct_frames(s, out, o.quiet);
@@ -388,6 +482,9 @@ int run_scene(const RunOptions& o) {
               << sum["energy"]["speed_bound_ratio_p99"] << "), cloth stretch max " << sum["energy"]["cloth_stretch_max"]
               << ", excess " << sum["energy"]["excess_max"] << " J (" << sum["energy"]["excess_relative_max"]
               << " of what came in)\n";
+    if (sum["energy"].contains("unreported"))
+      std::cout << "  energy ledger: none, " << sum["energy"]["unreported"].dump()
+                << " reported no energy (external solvers)\n";
     if (s.wetting)
       std::cout << "  wetting: absorbed " << sum["wetting"]["absorbed_mass"] << " kg, saturation max "
                 << sum["wetting"]["saturation_max"] << ", mass error " << sum["wetting"]["mass_error"] << "\n";

@@ -316,15 +316,25 @@ TEST_F(Frames, malformed_files_are_refused_with_the_path_and_the_section) {
   };
   expect_refused(bytes.substr(0, bytes.size() / 2), "binary data");  // truncated mid-block
   expect_refused("solid cube\n", "not a legacy VTK file");
-  expect_refused("# vtk DataFile Version 3.0\nt\nASCII\nDATASET UNSTRUCTURED_GRID\n", "POLYDATA");
+  expect_refused("# vtk DataFile Version 3.0\nt\nASCII\nDATASET STRUCTURED_POINTS\n", "POLYDATA or UNSTRUCTURED_GRID");
   expect_refused("# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 double\n0 0 0 1 1 x\n",
                  "'x' is not a number");
   expect_refused(
       "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 double\n0 0 0\n"
       "POINT_DATA 2\n",
       "POINT_DATA 2 for 1 points");
-  expect_refused("# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 double\n0 0 0\n",
-                 "no VECTORS velocity");
+  expect_refused(
+      "# vtk DataFile Version 4.2\nt\nASCII\nDATASET UNSTRUCTURED_GRID\nPOINTS 4 float\n0 0 0 1 0 0 0 1 0 0 0 1\n"
+      "CELLS 1 5\n4 0 1 2 3\nCELL_TYPES 1\n10\n",
+      "CELL_TYPES: cell 0 has type 10");
+  expect_refused(
+      "# vtk DataFile Version 5.1\nt\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0 1 0 0\n"
+      "VERTICES 3 2\nOFFSETS vtktypeint64\n0 1 3\nCONNECTIVITY vtktypeint64\n0 1\n",
+      "OFFSETS do not span");
+  expect_refused(
+      "# vtk DataFile Version 5.1\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 float\n0 0 0\nPOINT_DATA 1\n"
+      "FIELD FieldData 1\nvelocity 3 2 float\n0 0 0 0 0 0\n",
+      "FIELD array velocity: 2 tuples");
   expect_refused(
       "# vtk DataFile Version 3.0\nt\nASCII\nDATASET POLYDATA\nPOINTS 1 double\n0 0 0\n"
       "VERTICES 1 2\n1 5\n",

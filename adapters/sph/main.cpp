@@ -61,9 +61,15 @@ int main(int argc, char** argv) {
     auto write_frame = [&](int frame, double t) {
       drench::PointScalars scalars;
       if (ctx.scene.wetting) scalars.emplace_back("mass", sph.masses());
-      ctx.frames->write_particles(frame, t, sph.positions(), sph.velocities(), scalars);
+      ctx.frames->write_particles(frame, t, sph.positions(), sph.velocities(), scalars, sph.ids());
     };
 
+    if (ctx.frames) {  // particle frames in the scene's output.particles formats
+      const std::string& f = ctx.scene.output_particles;
+      ctx.frames = std::make_unique<drench::FrameSeries>(
+          ctx.out / "frames", spec.name,
+          f == "ply" ? drench::ParticleFormat::ply : f == "both" ? drench::ParticleFormat::both : drench::ParticleFormat::vtk);
+    }
     drench::Participant p(spec.name, ctx.uri);
     std::vector<double> inv_mass(sph.size());
     for (size_t i = 0; i < sph.size(); ++i) inv_mass[i] = 1.0 / sph.masses()[i];

@@ -24,8 +24,8 @@ int bench_coupling(const BenchCouplingOptions& options);
 
 // drench reconstruct (reconstruct.cpp): option names and units after splashsurf.
 struct ReconstructOptions {
-  std::string particles;           // .vtk or .ply
-  std::string output;              // .obj, .ply or .vtk
+  std::string particles;           // .vtk or .ply; with `{}`: a frame sequence (io/frame_pattern.hpp)
+  std::string output;              // .obj, .ply or .vtk; with `{}` when particles has one
   double particle_radius = 0.0;    // -r (m)
   double smoothing_length = 2.0;   // -l (× r); kernel support 2 l r
   double cube_size = 1.0;          // -c (× r)

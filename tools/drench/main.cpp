@@ -43,10 +43,11 @@ int main(int argc, char** argv) {
   drench::cli::ReconstructOptions ro;
   auto* rec = app.add_subcommand("reconstruct",
                                  "surface mesh of a particle file, contact-aware against a cloth (paper 4)");
-  rec->add_option("particles", ro.particles, "particle file (.vtk or .ply)")
-      ->required()
-      ->check(CLI::ExistingFile);
-  rec->add_option("-o,--output-file", ro.output, "surface mesh (.obj, .ply or .vtk)")->required();
+  rec->add_option("particles", ro.particles,
+                  "particle file (.vtk or .ply), or a sequence with {} for the frame number: 'frames/water_{}.vtk'")
+      ->required();
+  rec->add_option("-o,--output-file", ro.output, "surface mesh (.obj, .ply or .vtk); with {} for a sequence")
+      ->required();
   rec->add_option("-r,--particle-radius", ro.particle_radius, "particle radius (m)")
       ->required()
       ->check(CLI::PositiveNumber);

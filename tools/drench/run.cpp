@@ -175,13 +175,21 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
   fs::create_directories(out / "surface");
   for (const auto& p : s.participants) {
     if (p.solver != "sph") continue;
+    // Surfaces as OBJ and VTK, listed with the particle frames' times in surface/<name>.vtk.series.
+    const std::string ext = s.output_particles == "ply" ? ".ply" : ".vtk";
+    const fs::path series = out / "frames" / (p.name + ext + ".series");
+    const auto times = fs::exists(series) ? read_series(series) : std::vector<FrameSeries::Entry>{};
+    FrameSeries surfaces(out / "surface", p.name);
     for (int f = 0;; ++f) {
       if (g_interrupted) throw std::runtime_error("interrupted");
       char name[64];
       std::snprintf(name, sizeof name, "%s_%05d", p.name.c_str(), f);
-      const fs::path particles = out / "frames" / (std::string(name) + ".vtk");
+      const fs::path particles = out / "frames" / (std::string(name) + ext);
       if (!fs::exists(particles)) break;
-      const auto frame = read_particles_vtk(particles);
+      const auto frame = read_particles(particles);
+      double time = f * s.time.frame_every * s.time.dt;
+      for (const auto& e : times)
+        if (e.name == particles.filename().string()) time = e.time;
       std::vector<Vec3> cloth_v;
       std::vector<Tri> cloth_t;
       for (const auto& q : s.participants) {
@@ -207,7 +215,7 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
         ++skipped;
         continue;
       }
-      write_mesh_obj(out / "surface" / (std::string(name) + ".obj"), r.mesh.vertices, r.mesh.triangles);
+      surfaces.write_mesh(f, time, r.mesh.vertices, r.mesh.triangles);
       if (!cloth_t.empty())
         intersections += count_intersecting_pairs(r.mesh.vertices, r.mesh.triangles, cloth_v, cloth_t);
       ++frames;

@@ -423,6 +423,7 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
   if (r.has("output")) {
     Reader c(r.at("output"), "output", s.file);
     out = c.string("dir", out.string());
+    s.output_particles = c.string("particles", s.output_particles, {"vtk", "ply", "both"});
   }
   s.output_dir = std::filesystem::absolute(out);
   check_scene_limits(s);

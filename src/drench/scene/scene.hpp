@@ -115,6 +115,7 @@ struct Scene {
   std::optional<WettingSpec> wetting;
   RuntimeSpec runtime;
   std::filesystem::path output_dir;  // absolute
+  std::string output_particles = "vtk";  // output.particles: particle frames as "vtk" | "ply" | "both"
   nlohmann::json raw;                // the whole file after --set
   const ParticipantSpec* find(const std::string& participant) const;
 };

@@ -10,7 +10,7 @@ case "$mode" in demo|test|build) ;; *) echo "usage: ./build.sh demo|test|build" 
 
 packages=(build-essential cmake ninja-build pkg-config libeigen3-dev libboost-dev cyclonedds-dev
           cyclonedds-tools libgtest-dev libgmock-dev libbenchmark-dev nlohmann-json3-dev libcli11-dev
-          libomp-dev libpng-dev iproute2)
+          libomp-dev libpng-dev iproute2 python3-numpy python3-vtk9 python3-meshio)
 missing=()
 for p in "${packages[@]}"; do
   dpkg-query -W -f='${Status}' "$p" 2>/dev/null | grep -q "install ok installed" || missing+=("$p")

@@ -111,7 +111,7 @@ TEST_F(Frames, binary_is_big_endian_with_one_vertex_cell_per_point) {
   drench::write_particles_vtk(file, x, v);
   const std::string s = slurp(file);
   EXPECT_EQ(s.rfind("# vtk DataFile Version 3.0\n", 0), 0u);
-  EXPECT_NE(s.find("\nBINARY\nDATASET POLYDATA\n"), std::string::npos);
+  EXPECT_NE(s.find("\nBINARY\nDATASET UNSTRUCTURED_GRID\n"), std::string::npos);
 
   const std::string points = "POINTS 2 double\n";
   const auto at = s.find(points);
@@ -120,11 +120,13 @@ TEST_F(Frames, binary_is_big_endian_with_one_vertex_cell_per_point) {
   const std::string one("\x3F\xF0\0\0\0\0\0\0", 8);
   EXPECT_EQ(s.substr(at + points.size(), 8), one);
 
-  const std::string verts = "VERTICES 2 4\n";
+  const std::string verts = "CELLS 2 4\n";
   const auto vat = s.find(verts);
   ASSERT_NE(vat, std::string::npos);
   const std::string cells("\0\0\0\1\0\0\0\0\0\0\0\1\0\0\0\1", 16);  // (1, 0), (1, 1) as big-endian int32
   EXPECT_EQ(s.substr(vat + verts.size(), 16), cells);
+  const std::string types("CELL_TYPES 2\n\0\0\0\1\0\0\0\1\n", 22);  // VTK_VERTEX
+  EXPECT_NE(s.find(types), std::string::npos);
   EXPECT_NE(s.find("POINT_DATA 2\nVECTORS velocity double\n"), std::string::npos);
 }
 
@@ -135,7 +137,7 @@ TEST_F(Frames, zero_particles_give_a_complete_empty_file) {
     drench::write_particles_vtk(file, {}, {}, {{"speed", none}}, encoding);
     const std::string s = slurp(file);
     for (const char* section :
-         {"DATASET POLYDATA\n", "POINTS 0 double\n", "VERTICES 0 0\n", "POINT_DATA 0\n",
+         {"DATASET UNSTRUCTURED_GRID\n", "POINTS 0 double\n", "CELLS 0 0\n", "CELL_TYPES 0\n", "POINT_DATA 0\n",
           "VECTORS velocity double\n", "SCALARS speed double 1\nLOOKUP_TABLE default\n"})
       EXPECT_NE(s.find(section), std::string::npos) << section;
     const drench::ParticleFrame back = drench::read_particles_vtk(file);

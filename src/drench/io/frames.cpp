@@ -87,11 +87,12 @@ void write_vec3_block(std::ostream& out, VtkEncoding encoding, std::span<const V
   b.write_to(out);
 }
 
-void write_vtk_header(std::ostream& out, VtkEncoding encoding, const char* title) {
+void write_vtk_header(std::ostream& out, VtkEncoding encoding, const char* title,
+                      const char* dataset = "POLYDATA") {
   out << "# vtk DataFile Version 3.0\n"
       << title << "\n"
       << (encoding == VtkEncoding::binary ? "BINARY" : "ASCII") << "\n"
-      << "DATASET POLYDATA\n";
+      << "DATASET " << dataset << "\n";
 }
 
 void write_points(std::ostream& out, VtkEncoding encoding, std::span<const Vec3> points) {
@@ -167,15 +168,19 @@ void write_particles_vtk(const fs::path& file, std::span<const Vec3> positions,
   check_ids(file, n, ids);
   check_vtk_size(file, n, 2, "particles");
   write_atomically(file, [&](std::ostream& out) {
-    write_vtk_header(out, encoding, "drench particles");
+    write_vtk_header(out, encoding, "drench particles", "UNSTRUCTURED_GRID");
     write_points(out, encoding, positions);
-    out << "VERTICES " << n << " " << 2 * n << "\n";
+    out << "CELLS " << n << " " << 2 * n << "\n";
     VtkBlock cells(encoding, 2, 2 * n);
     for (std::size_t i = 0; i < n; ++i) {
       cells.integer(1);
       cells.integer(static_cast<std::int32_t>(i));
     }
     cells.write_to(out);
+    out << "CELL_TYPES " << n << "\n";
+    VtkBlock types(encoding, 1, n);
+    for (std::size_t i = 0; i < n; ++i) types.integer(1);  // VTK_VERTEX
+    types.write_to(out);
     out << "POINT_DATA " << n << "\nVECTORS velocity double\n";
     write_vec3_block(out, encoding, velocities);
     if (!ids.empty()) {

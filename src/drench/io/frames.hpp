@@ -1,6 +1,6 @@
 #pragma once
-// Frame output that ParaView and Blender open (DESIGN.md §5): legacy VTK POLYDATA for particles and meshes,
-// Wavefront OBJ for meshes, and a ParaView `.series` file per participant.
+// Frame output that ParaView and Blender open (DESIGN.md §5, docs/formats.md): legacy VTK for particles
+// (UNSTRUCTURED_GRID) and meshes (POLYDATA), PLY particles, Wavefront OBJ meshes, a `.series` per participant.
 #include <filesystem>
 #include <cstdint>
 #include <span>
@@ -27,8 +27,8 @@ enum class VtkEncoding { binary, ascii };
 // std::invalid_argument.
 using ParticleIds = std::span<const std::uint64_t>;
 
-// Writes #P particles as legacy VTK (version 3.0) POLYDATA: POINTS (#P by 3 positions), one VERTICES cell
-// per point, and POINT_DATA with VECTORS velocity (#P by 3), then SCALARS id int (when ids are given), then
+// Writes #P particles as legacy VTK (version 3.0) UNSTRUCTURED_GRID: POINTS (#P by 3 positions), one vertex
+// cell per point (CELLS, CELL_TYPES 1: what ParaView, VTK, meshio and splashsurf all read), and POINT_DATA with VECTORS velocity (#P by 3), then SCALARS id int (when ids are given), then
 // the given SCALARS. Zero particles give a file with the same sections, all empty, which ParaView opens.
 // The file appears complete or not at all (written beside it, then renamed).
 // Throws std::invalid_argument when velocities, ids or a scalar array has the wrong length or a bad name,

@@ -172,6 +172,9 @@ TEST_F(FormatsTools, reconstruct_takes_a_frame_sequence_and_writes_a_series) {
                 "b2.log"),
             2);
   EXPECT_NE(out.find("no particle file matches"), std::string::npos) << out;
+  EXPECT_EQ(run({kBin + "/drench", "reconstruct", in, "-o", surf, "-r", "0.005", "--cloth",
+                 (dir_ / "cloth_{}.obj").string()}, out, "b4.log"), 2);
+  EXPECT_NE(out.find("cloth_00000.obj: no such file"), std::string::npos) << out;
   std::ofstream(dir_ / "frames" / "water_00030.vtk") << "# vtk DataFile Version 5.1\nx\nASCII\nDATASET POLYDATA\nPOINTS 2 float\n0 0 0\n";
   EXPECT_EQ(run({kBin + "/drench", "reconstruct", in, "-o", surf, "-r", "0.005"}, out, "b3.log"), 2);
   EXPECT_NE(out.find("water_00030.vtk: POINTS"), std::string::npos) << out;

@@ -62,8 +62,7 @@ int main(int argc, char** argv) {
                   "normalised density (1 in the bulk) at and below which particles add no radius, in [0, 1)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.999999));
-  rec->add_option("--cloth", ro.cloth, "cloth mesh (.obj) the surface must not cut")
-      ->check(CLI::ExistingFile);
+  rec->add_option("--cloth", ro.cloth, "cloth mesh (.obj) the surface must not cut; with {}: each frame's own");
   auto* delta = rec->add_option("--contact-delta", ro.contact_delta,
                                 "delta (m): nodes this close to the cloth are reset; default half a cell");
   rec->add_flag("--no-contact", ro.no_contact, "plain reconstruction (the cloth only counts intersections)");

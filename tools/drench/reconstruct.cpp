@@ -55,6 +55,10 @@ ReconstructParams params_of(const ReconstructOptions& o) {
     throw std::invalid_argument("--section-png takes a single particle file, not the sequence '" + o.particles + "'");
   if (!is_frame_pattern(o.particles) && !std::filesystem::is_regular_file(o.particles))
     throw std::invalid_argument("particle file " + o.particles + " does not exist");
+  if (is_frame_pattern(o.cloth) && !is_frame_pattern(o.particles))
+    throw std::invalid_argument("--cloth " + o.cloth + ": a '{}' cloth needs a '{}' sequence of particle files");
+  if (!o.cloth.empty() && !is_frame_pattern(o.cloth) && !std::filesystem::is_regular_file(o.cloth))
+    throw std::invalid_argument("--cloth " + o.cloth + ": no such file");
   ReconstructParams p;
   p.particle_radius = o.particle_radius;
   p.smoothing_length = o.smoothing_length;
@@ -140,7 +144,7 @@ void reconstruct_file(const ReconstructOptions& o, const ReconstructParams& p, c
 }
 
 // A splashsurf-style sequence: every existing file of the pattern, each to -o's pattern with the same
-// number, then a series of the outputs with the inputs' times (from their series; else the frame number).
+// number (against --cloth's file of that number when it has a `{}`), then a series of the outputs with the inputs' times (from their series; else the frame number).
 void reconstruct_sequence(const ReconstructOptions& o, const ReconstructParams& p, const ObjMesh& cloth) {
   const std::vector<PatternMatch> frames = match_frame_pattern(o.particles);
   if (frames.empty()) throw std::invalid_argument("no particle file matches '" + o.particles + "'");
@@ -150,7 +154,13 @@ void reconstruct_sequence(const ReconstructOptions& o, const ReconstructParams& 
   for (const PatternMatch& m : frames) {
     const std::filesystem::path out = fill_frame_pattern(o.output, m.number);
     if (!out.parent_path().empty()) std::filesystem::create_directories(out.parent_path());
-    reconstruct_file(o, p, cloth, m.file, out);
+    if (is_frame_pattern(o.cloth)) {  // the cloth of the same frame
+      const std::filesystem::path c = fill_frame_pattern(o.cloth, m.number);
+      if (!std::filesystem::is_regular_file(c)) throw std::invalid_argument("--cloth " + c.string() + ": no such file");
+      reconstruct_file(o, p, read_mesh_obj(c), m.file, out);
+    } else {
+      reconstruct_file(o, p, cloth, m.file, out);
+    }
     double time = std::stod(m.number);
     for (const auto& e : times)
       if (e.name == m.file.filename().string()) time = e.time;
@@ -166,7 +176,7 @@ void reconstruct_sequence(const ReconstructOptions& o, const ReconstructParams& 
 int reconstruct(const ReconstructOptions& o) {
   const ReconstructParams p = params_of(o);  // everything checked before reading files or computing
   ObjMesh cloth;
-  if (!o.cloth.empty()) cloth = read_mesh_obj(o.cloth);
+  if (!o.cloth.empty() && !is_frame_pattern(o.cloth)) cloth = read_mesh_obj(o.cloth);
   if (is_frame_pattern(o.particles))
     reconstruct_sequence(o, p, cloth);
   else

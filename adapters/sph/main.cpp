@@ -66,9 +66,10 @@ int main(int argc, char** argv) {
 
     if (ctx.frames) {  // particle frames in the scene's output.particles formats
       const std::string& f = ctx.scene.output_particles;
-      ctx.frames = std::make_unique<drench::FrameSeries>(
-          ctx.out / "frames", spec.name,
-          f == "ply" ? drench::ParticleFormat::ply : f == "both" ? drench::ParticleFormat::both : drench::ParticleFormat::vtk);
+      ctx.frames = std::make_unique<drench::FrameSeries>(ctx.out / "frames", spec.name,
+                                                         f == "ply"    ? drench::ParticleFormat::ply
+                                                         : f == "both" ? drench::ParticleFormat::both
+                                                                       : drench::ParticleFormat::vtk);
     }
     drench::Participant p(spec.name, ctx.uri);
     std::vector<double> inv_mass(sph.size());

@@ -50,8 +50,9 @@ struct RunDir {
   // Runs `drench run` on scene j into dir/out; returns its exit code.
   int run(const nlohmann::json& j, std::string* log = nullptr) const {
     std::ofstream(dir / "scene.json") << j.dump(2);
-    Child c({kBin + "/drench", "run", (dir / "scene.json").string(), "--out", (dir / "out").string(), "--quiet"},
-            dir / "run.log", {"OMP_NUM_THREADS=1"});
+    Child c(
+        {kBin + "/drench", "run", (dir / "scene.json").string(), "--out", (dir / "out").string(), "--quiet"},
+        dir / "run.log", {"OMP_NUM_THREADS=1"});
     const auto rc = c.wait_for(60s);
     if (log) *log = c.log();
     return rc ? *rc : -1;

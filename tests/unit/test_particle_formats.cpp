@@ -21,12 +21,15 @@ class ParticleFormats : public ::testing::Test {
  protected:
   void SetUp() override {
     const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() / ("drench_test_formats_" + std::to_string(::getpid()) + "_" + info->name());
+    dir_ = fs::temp_directory_path() /
+           ("drench_test_formats_" + std::to_string(::getpid()) + "_" + info->name());
     fs::remove_all(dir_);
     fs::create_directories(dir_);
   }
   void TearDown() override { fs::remove_all(dir_); }
-  void spit(const fs::path& file, const std::string& text) const { std::ofstream(file, std::ios::binary) << text; }
+  void spit(const fs::path& file, const std::string& text) const {
+    std::ofstream(file, std::ios::binary) << text;
+  }
   fs::path dir_;
 };
 
@@ -57,8 +60,9 @@ TEST_F(ParticleFormats, vtk_ids_round_trip_as_an_int_scalars_array) {
     EXPECT_EQ(back.scalars[0].first, "mass");
   }
   const std::vector<std::uint64_t> too_big = {1, 2, 2147483648ull};
-  EXPECT_THROW(drench::write_particles_vtk(dir_ / "big.vtk", kX, kV, {}, drench::VtkEncoding::binary, too_big),
-               std::invalid_argument);
+  EXPECT_THROW(
+      drench::write_particles_vtk(dir_ / "big.vtk", kX, kV, {}, drench::VtkEncoding::binary, too_big),
+      std::invalid_argument);
   EXPECT_THROW(drench::write_particles_ply(dir_ / "big.ply", kX, kV, {}, too_big), std::invalid_argument);
 }
 
@@ -68,7 +72,8 @@ TEST_F(ParticleFormats, ply_particles_round_trip_exactly) {
   drench::write_particles_ply(file, kX, kV, {{"mass", mass}}, kIds);
   const std::string s = slurp(file);
   EXPECT_EQ(s.rfind("ply\nformat binary_little_endian 1.0\n", 0), 0u);
-  EXPECT_NE(s.find("element vertex 3\nproperty double x\nproperty double y\nproperty double z\n"), std::string::npos);
+  EXPECT_NE(s.find("element vertex 3\nproperty double x\nproperty double y\nproperty double z\n"),
+            std::string::npos);
   EXPECT_NE(s.find("property int id\nproperty double mass\nend_header\n"), std::string::npos);
   EXPECT_EQ(s.size() - s.find("end_header\n") - 11, 3u * (6 * 8 + 4 + 8));  // the binary body, nothing more
   const drench::ParticleFrame back = drench::read_particles(file);
@@ -81,9 +86,10 @@ TEST_F(ParticleFormats, ply_particles_round_trip_exactly) {
 
 TEST_F(ParticleFormats, ply_ascii_points_without_velocity_read) {
   const fs::path file = dir_ / "points.ply";
-  spit(file, "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
-             "property uchar red\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n"
-             "0 0.5 1 255\n2 3 4 0\n");
+  spit(file,
+       "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\nproperty float z\n"
+       "property uchar red\nelement face 0\nproperty list uchar int vertex_indices\nend_header\n"
+       "0 0.5 1 255\n2 3 4 0\n");
   const drench::ParticleFrame back = drench::read_particles(file);
   ASSERT_EQ(back.positions.size(), 2u);
   EXPECT_EQ(back.positions[1], Vec3(2, 3, 4));
@@ -96,12 +102,15 @@ TEST_F(ParticleFormats, ply_ascii_points_without_velocity_read) {
 // What VTK 9's vtkPolyDataWriter writes by default: version 5.1, OFFSETS/CONNECTIVITY, arrays as FIELD.
 TEST_F(ParticleFormats, vtk_5_1_with_field_arrays_and_metadata) {
   const fs::path file = dir_ / "vtk9.vtk";
-  spit(file,
-       "# vtk DataFile Version 5.1\nvtk output\nASCII\nDATASET POLYDATA\nFIELD FieldData 1\nTimeValue 1 1 double\n"
-       "0.25\nPOINTS 3 double\n0 0 0 0.1 0.2 0.3 1 2 3\nMETADATA\nINFORMATION 1\nNAME L2_NORM_RANGE LOCATION "
-       "vtkDataArray\nDATA 2 0 3.7\n\nVERTICES 4 3\nOFFSETS vtktypeint64\n0 1 2 3\nCONNECTIVITY vtktypeint64\n"
-       "0 1 2\nPOINT_DATA 3\nFIELD FieldData 3\nvelocity 3 3 float\n1 0 0 0 1 0 0 0 1\nMETADATA\nCOMPONENT_NAMES\n"
-       "X\nY\nZ\n\nid 1 3 vtktypeint64\n5 7 9\nrho 1 3 double\n1000 1001 1002\n");
+  spit(
+      file,
+      "# vtk DataFile Version 5.1\nvtk output\nASCII\nDATASET POLYDATA\nFIELD FieldData 1\nTimeValue 1 1 "
+      "double\n"
+      "0.25\nPOINTS 3 double\n0 0 0 0.1 0.2 0.3 1 2 3\nMETADATA\nINFORMATION 1\nNAME L2_NORM_RANGE LOCATION "
+      "vtkDataArray\nDATA 2 0 3.7\n\nVERTICES 4 3\nOFFSETS vtktypeint64\n0 1 2 3\nCONNECTIVITY vtktypeint64\n"
+      "0 1 2\nPOINT_DATA 3\nFIELD FieldData 3\nvelocity 3 3 float\n1 0 0 0 1 0 0 0 "
+      "1\nMETADATA\nCOMPONENT_NAMES\n"
+      "X\nY\nZ\n\nid 1 3 vtktypeint64\n5 7 9\nrho 1 3 double\n1000 1001 1002\n");
   const drench::ParticleFrame back = drench::read_particles_vtk(file);
   ASSERT_EQ(back.positions.size(), 3u);
   EXPECT_EQ(back.positions[2], Vec3(1, 2, 3));

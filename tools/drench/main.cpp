@@ -43,8 +43,9 @@ int main(int argc, char** argv) {
   drench::cli::ReconstructOptions ro;
   auto* rec = app.add_subcommand("reconstruct",
                                  "surface mesh of a particle file, contact-aware against a cloth (paper 4)");
-  rec->add_option("particles", ro.particles,
-                  "particle file (.vtk or .ply), or a sequence with {} for the frame number: 'frames/water_{}.vtk'")
+  rec->add_option(
+         "particles", ro.particles,
+         "particle file (.vtk or .ply), or a sequence with {} for the frame number: 'frames/water_{}.vtk'")
       ->required();
   rec->add_option("-o,--output-file", ro.output, "surface mesh (.obj, .ply or .vtk); with {} for a sequence")
       ->required();
@@ -62,7 +63,8 @@ int main(int argc, char** argv) {
                   "normalised density (1 in the bulk) at and below which particles add no radius, in [0, 1)")
       ->capture_default_str()
       ->check(CLI::Range(0.0, 0.999999));
-  rec->add_option("--cloth", ro.cloth, "cloth mesh (.obj) the surface must not cut; with {}: each frame's own");
+  rec->add_option("--cloth", ro.cloth,
+                  "cloth mesh (.obj) the surface must not cut; with {}: each frame's own");
   auto* delta = rec->add_option("--contact-delta", ro.contact_delta,
                                 "delta (m): nodes this close to the cloth are reset; default half a cell");
   rec->add_flag("--no-contact", ro.no_contact, "plain reconstruction (the cloth only counts intersections)");

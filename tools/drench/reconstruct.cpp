@@ -52,11 +52,13 @@ ReconstructParams params_of(const ReconstructOptions& o) {
     throw std::invalid_argument("'" + o.particles + "' -o '" + o.output +
                                 "': a frame sequence needs '{}' in both the particle files and -o");
   if (is_frame_pattern(o.particles) && !o.section_png.empty())
-    throw std::invalid_argument("--section-png takes a single particle file, not the sequence '" + o.particles + "'");
+    throw std::invalid_argument("--section-png takes a single particle file, not the sequence '" +
+                                o.particles + "'");
   if (!is_frame_pattern(o.particles) && !std::filesystem::is_regular_file(o.particles))
     throw std::invalid_argument("particle file " + o.particles + " does not exist");
   if (is_frame_pattern(o.cloth) && !is_frame_pattern(o.particles))
-    throw std::invalid_argument("--cloth " + o.cloth + ": a '{}' cloth needs a '{}' sequence of particle files");
+    throw std::invalid_argument("--cloth " + o.cloth +
+                                ": a '{}' cloth needs a '{}' sequence of particle files");
   if (!o.cloth.empty() && !is_frame_pattern(o.cloth) && !std::filesystem::is_regular_file(o.cloth))
     throw std::invalid_argument("--cloth " + o.cloth + ": no such file");
   ReconstructParams p;
@@ -91,8 +93,8 @@ nlohmann::json stats_json(const Reconstruction& rec, bool contact_aware) {
 }
 
 // Plain (left) against contact-aware (right), cut by the plane x[axis] = at.
-void write_section(const ReconstructOptions& o, const ReconstructParams& p, const std::vector<Vec3>& particles,
-                   const ObjMesh& cloth, const Reconstruction& rec) {
+void write_section(const ReconstructOptions& o, const ReconstructParams& p,
+                   const std::vector<Vec3>& particles, const ObjMesh& cloth, const Reconstruction& rec) {
   SectionView view;
   view.axis = axis_of(o.section_axis);
   view.at = o.section_at;
@@ -144,19 +146,22 @@ void reconstruct_file(const ReconstructOptions& o, const ReconstructParams& p, c
 }
 
 // A splashsurf-style sequence: every existing file of the pattern, each to -o's pattern with the same
-// number (against --cloth's file of that number when it has a `{}`), then a series of the outputs with the inputs' times (from their series; else the frame number).
+// number (against --cloth's file of that number when it has a `{}`), then a series of the outputs with the
+// inputs' times (from their series; else the frame number).
 void reconstruct_sequence(const ReconstructOptions& o, const ReconstructParams& p, const ObjMesh& cloth) {
   const std::vector<PatternMatch> frames = match_frame_pattern(o.particles);
   if (frames.empty()) throw std::invalid_argument("no particle file matches '" + o.particles + "'");
   const std::filesystem::path in_series = frame_pattern_series(o.particles);
-  const auto times = std::filesystem::exists(in_series) ? read_series(in_series) : std::vector<FrameSeries::Entry>{};
+  const auto times =
+      std::filesystem::exists(in_series) ? read_series(in_series) : std::vector<FrameSeries::Entry>{};
   std::vector<FrameSeries::Entry> listed;
   for (const PatternMatch& m : frames) {
     const std::filesystem::path out = fill_frame_pattern(o.output, m.number);
     if (!out.parent_path().empty()) std::filesystem::create_directories(out.parent_path());
     if (is_frame_pattern(o.cloth)) {  // the cloth of the same frame
       const std::filesystem::path c = fill_frame_pattern(o.cloth, m.number);
-      if (!std::filesystem::is_regular_file(c)) throw std::invalid_argument("--cloth " + c.string() + ": no such file");
+      if (!std::filesystem::is_regular_file(c))
+        throw std::invalid_argument("--cloth " + c.string() + ": no such file");
       reconstruct_file(o, p, read_mesh_obj(c), m.file, out);
     } else {
       reconstruct_file(o, p, cloth, m.file, out);

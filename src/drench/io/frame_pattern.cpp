@@ -29,7 +29,9 @@ Split split(const std::string& pattern) {
 
 }  // namespace
 
-bool is_frame_pattern(const std::string& pattern) { return pattern.find("{}") != std::string::npos; }
+bool is_frame_pattern(const std::string& pattern) {
+  return pattern.find("{}") != std::string::npos;
+}
 
 std::vector<PatternMatch> match_frame_pattern(const std::string& pattern) {
   const Split s = split(pattern);
@@ -42,12 +44,14 @@ std::vector<PatternMatch> match_frame_pattern(const std::string& pattern) {
         name.compare(name.size() - s.suffix.size(), s.suffix.size(), s.suffix) != 0)
       continue;
     const std::string number = name.substr(s.prefix.size(), name.size() - s.prefix.size() - s.suffix.size());
-    if (!std::all_of(number.begin(), number.end(), [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
+    if (!std::all_of(number.begin(), number.end(),
+                     [](char c) { return std::isdigit(static_cast<unsigned char>(c)); }))
       continue;
     std::error_code regular;
     if (it->is_regular_file(regular)) out.push_back({number, s.dir / name});
   }
-  if (ec) throw std::runtime_error(dir.string() + ": cannot list the folder of '" + pattern + "': " + ec.message());
+  if (ec)
+    throw std::runtime_error(dir.string() + ": cannot list the folder of '" + pattern + "': " + ec.message());
   // By value: strip leading zeros, then shorter is smaller.
   auto key = [](const std::string& n) {
     const auto nz = n.find_first_not_of('0');

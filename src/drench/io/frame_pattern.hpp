@@ -24,7 +24,8 @@ std::vector<PatternMatch> match_frame_pattern(const std::string& pattern);
 // `pattern` with its `{}` replaced by `number`.
 std::filesystem::path fill_frame_pattern(const std::string& pattern, const std::string& number);
 
-// The series file for a pattern's files: `<folder>/<name before {} without a trailing _ - .><extension>.series`
+// The series file for a pattern's files: `<folder>/<name before {} without a trailing _ -
+// .><extension>.series`
 // (`surf/water_{}.obj` -> surf/water.obj.series, as FrameSeries names them; `{}.vtk` -> frames.vtk.series).
 std::filesystem::path frame_pattern_series(const std::string& pattern);
 

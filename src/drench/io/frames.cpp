@@ -158,8 +158,8 @@ void check_triangles(const fs::path& file, std::size_t vertices, std::span<const
 // ---- public API ----------------------------------------------------------------------------------------
 
 void write_particles_vtk(const fs::path& file, std::span<const Vec3> positions,
-                         std::span<const Vec3> velocities, const PointScalars& scalars,
-                         VtkEncoding encoding, ParticleIds ids) {
+                         std::span<const Vec3> velocities, const PointScalars& scalars, VtkEncoding encoding,
+                         ParticleIds ids) {
   const std::size_t n = positions.size();
   if (velocities.size() != n)
     throw std::invalid_argument(file.string() + ": " + std::to_string(velocities.size()) +
@@ -331,7 +331,8 @@ void FrameSeries::add(int frame, double time) {
   else
     entries_.insert(it, std::move(e));
   if (vtk) write_series(dir_ / (participant_ + ".vtk.series"), ".vtk");
-  if (!mesh_ && particles_ != ParticleFormat::vtk) write_series(dir_ / (participant_ + ".ply.series"), ".ply");
+  if (!mesh_ && particles_ != ParticleFormat::vtk)
+    write_series(dir_ / (participant_ + ".ply.series"), ".ply");
 }
 
 void FrameSeries::write_series(const fs::path& file, std::string_view extension) const {

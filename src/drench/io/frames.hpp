@@ -1,8 +1,9 @@
 #pragma once
 // Frame output that ParaView and Blender open (DESIGN.md §5, docs/formats.md): legacy VTK for particles
-// (UNSTRUCTURED_GRID) and meshes (POLYDATA), PLY particles, Wavefront OBJ meshes, a `.series` per participant.
-#include <filesystem>
+// (UNSTRUCTURED_GRID) and meshes (POLYDATA), PLY particles, Wavefront OBJ meshes, a `.series` per
+// participant.
 #include <cstdint>
+#include <filesystem>
 #include <span>
 #include <string>
 #include <string_view>
@@ -28,11 +29,12 @@ enum class VtkEncoding { binary, ascii };
 using ParticleIds = std::span<const std::uint64_t>;
 
 // Writes #P particles as legacy VTK (version 3.0) UNSTRUCTURED_GRID: POINTS (#P by 3 positions), one vertex
-// cell per point (CELLS, CELL_TYPES 1: what ParaView, VTK, meshio and splashsurf all read), and POINT_DATA with VECTORS velocity (#P by 3), then SCALARS id int (when ids are given), then
-// the given SCALARS. Zero particles give a file with the same sections, all empty, which ParaView opens.
-// The file appears complete or not at all (written beside it, then renamed).
-// Throws std::invalid_argument when velocities, ids or a scalar array has the wrong length or a bad name,
-// and std::runtime_error naming the file when it cannot be created or written.
+// cell per point (CELLS, CELL_TYPES 1: what ParaView, VTK, meshio and splashsurf all read), and POINT_DATA
+// with VECTORS velocity (#P by 3), then SCALARS id int (when ids are given), then the given SCALARS. Zero
+// particles give a file with the same sections, all empty, which ParaView opens. The file appears complete or
+// not at all (written beside it, then renamed). Throws std::invalid_argument when velocities, ids or a scalar
+// array has the wrong length or a bad name, and std::runtime_error naming the file when it cannot be created
+// or written.
 void write_particles_vtk(const std::filesystem::path& file, std::span<const Vec3> positions,
                          std::span<const Vec3> velocities, const PointScalars& scalars = {},
                          VtkEncoding encoding = VtkEncoding::binary, ParticleIds ids = {});
@@ -89,7 +91,8 @@ enum class ParticleFormat { vtk, ply, both };
 //
 // Meshes are written twice: OBJ because DESIGN.md promises it and Blender imports it, and VTK POLYDATA
 // because ParaView's OBJ reader reads one file and does not take part in `.series` animation, while its
-// legacy VTK reader does. The `.vtk.series` therefore lists only `.vtk` files, for meshes and particles alike.
+// legacy VTK reader does. The `.vtk.series` therefore lists only `.vtk` files, for meshes and particles
+// alike.
 class FrameSeries {
  public:
   struct Entry {

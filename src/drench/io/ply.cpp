@@ -73,7 +73,9 @@ int column(const VertexColumns& c, const char* name) {
   return -1;
 }
 
-bool integer_type(const std::string& t) { return t != "float" && t != "float32" && t != "double" && t != "float64"; }
+bool integer_type(const std::string& t) {
+  return t != "float" && t != "float32" && t != "double" && t != "float64";
+}
 
 ParticleFrame to_frame(VertexColumns& c) {
   ParticleFrame f;
@@ -84,7 +86,8 @@ ParticleFrame to_frame(VertexColumns& c) {
   for (std::size_t i = 0; i < n; ++i) f.positions[i] = Vec3(c.values[x][i], c.values[y][i], c.values[z][i]);
   if (vx >= 0 && vy >= 0 && vz >= 0) {
     f.velocities.resize(n);
-    for (std::size_t i = 0; i < n; ++i) f.velocities[i] = Vec3(c.values[vx][i], c.values[vy][i], c.values[vz][i]);
+    for (std::size_t i = 0; i < n; ++i)
+      f.velocities[i] = Vec3(c.values[vx][i], c.values[vy][i], c.values[vz][i]);
   }
   const bool ids = id >= 0 && integer_type(c.types[id]);
   if (ids) f.ids.assign(c.values[id].begin(), c.values[id].end());
@@ -92,7 +95,8 @@ ParticleFrame to_frame(VertexColumns& c) {
     const int kk = static_cast<int>(k);
     const bool position = kk == x || kk == y || kk == z;
     const bool velocity = !f.velocities.empty() && (kk == vx || kk == vy || kk == vz);
-    if (!position && !velocity && !(ids && kk == id)) f.scalars.emplace_back(c.names[k], std::move(c.values[k]));
+    if (!position && !velocity && !(ids && kk == id))
+      f.scalars.emplace_back(c.names[k], std::move(c.values[k]));
   }
   return f;
 }
@@ -181,7 +185,8 @@ void read_element(std::istream& in, Format format, const Element& e, bool keep, 
         in.ignore(std::streamsize(n) * type_size(p.item_type));
         continue;
       }
-      if (!in.read(reinterpret_cast<char*>(buf), type_size(p.type))) fail("file ends inside element " + e.name);
+      if (!in.read(reinterpret_cast<char*>(buf), type_size(p.type)))
+        fail("file ends inside element " + e.name);
       if (keep) c.values[k][i] = decode(buf, p.type, swap);
     }
   }
@@ -208,7 +213,8 @@ ParticleFrame read_particles_ply(const std::filesystem::path& file) {
         if (p.name == "x" || p.name == "y" || p.name == "z") has[p.name[0] - 'x'] = true;
       }
       if (!(has[0] && has[1] && has[2])) fail("vertex element lacks x, y or z");
-      if (!ec && e.count > bytes) fail("element vertex " + std::to_string(e.count) + ": more than the file holds");
+      if (!ec && e.count > bytes)
+        fail("element vertex " + std::to_string(e.count) + ": more than the file holds");
     } else {
       for (const Property& p : e.properties)
         if (p.list) fail("element " + e.name + " with lists before the vertices");
@@ -220,7 +226,9 @@ ParticleFrame read_particles_ply(const std::filesystem::path& file) {
   return {};
 }
 
-std::vector<Vec3> read_points_ply(const std::filesystem::path& file) { return read_particles_ply(file).positions; }
+std::vector<Vec3> read_points_ply(const std::filesystem::path& file) {
+  return read_particles_ply(file).positions;
+}
 
 void write_mesh_ply(const std::filesystem::path& file, std::span<const Vec3> vertices,
                     std::span<const Tri> triangles) {
@@ -265,12 +273,14 @@ void write_particles_ply(const std::filesystem::path& file, std::span<const Vec3
                          std::span<const Vec3> velocities, const PointScalars& scalars, ParticleIds ids) {
   const std::size_t n = positions.size();
   if (velocities.size() != n || (!ids.empty() && ids.size() != n))
-    throw std::invalid_argument(file.string() + ": " + std::to_string(velocities.size()) + " velocities and " +
-                                std::to_string(ids.size()) + " ids for " + std::to_string(n) + " positions");
+    throw std::invalid_argument(file.string() + ": " + std::to_string(velocities.size()) +
+                                " velocities and " + std::to_string(ids.size()) + " ids for " +
+                                std::to_string(n) + " positions");
   for (const auto& [name, values] : scalars)
     if (values.size() != n || name.empty() || name.find_first_of(" \t\r\n") != std::string::npos)
       throw std::invalid_argument(file.string() + ": scalar array '" + name + "' (" +
-                                  std::to_string(values.size()) + " values for " + std::to_string(n) + " points)");
+                                  std::to_string(values.size()) + " values for " + std::to_string(n) +
+                                  " points)");
   for (const std::uint64_t id : ids)
     if (id > static_cast<std::uint64_t>(INT32_MAX))
       throw std::invalid_argument(file.string() + ": particle id " + std::to_string(id) +

@@ -74,17 +74,25 @@ T decode(const char* p, const VtkType& t) {
   if (t.kind == VtkType::real) return t.width == 4 ? as(float{}) : as(double{});
   if (t.kind == VtkType::signed_int) {
     switch (t.width) {
-      case 1: return as(std::int8_t{});
-      case 2: return as(std::int16_t{});
-      case 4: return as(std::int32_t{});
-      default: return as(std::int64_t{});
+      case 1:
+        return as(std::int8_t{});
+      case 2:
+        return as(std::int16_t{});
+      case 4:
+        return as(std::int32_t{});
+      default:
+        return as(std::int64_t{});
     }
   }
   switch (t.width) {
-    case 1: return as(std::uint8_t{});
-    case 2: return as(std::uint16_t{});
-    case 4: return as(std::uint32_t{});
-    default: return as(std::uint64_t{});
+    case 1:
+      return as(std::uint8_t{});
+    case 2:
+      return as(std::uint16_t{});
+    case 4:
+      return as(std::uint32_t{});
+    default:
+      return as(std::uint64_t{});
   }
 }
 
@@ -394,8 +402,9 @@ ParticleFrame read_particles_vtk(const fs::path& file) {
     } else if (key == "point_data" || key == "cell_data") {
       if (!f.have_points) r.fail(w + " before POINTS");
       const std::size_t m = r.count(w), want = key == "point_data" ? f.points : f.cells;
-      if (m != want) r.fail(w + " " + std::to_string(m) + " for " + std::to_string(want) + " " +
-                            (key == "point_data" ? "points" : "cells"));
+      if (m != want)
+        r.fail(w + " " + std::to_string(m) + " for " + std::to_string(want) + " " +
+               (key == "point_data" ? "points" : "cells"));
       next = read_attributes(r, key == "point_data" ? points : dropped, m, w);
       if (next.empty()) break;
       w = next;

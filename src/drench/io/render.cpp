@@ -8,7 +8,6 @@
 #include <cstring>
 #include <fstream>
 #include <map>
-#include <nlohmann/json.hpp>
 #include <stdexcept>
 #include <string_view>
 
@@ -66,15 +65,9 @@ fs::path frame_file(const fs::path& frames_dir, const std::string& participant, 
 // The time of `file_name` in `<participant>.vtk.series`, NaN when there is no series or it lacks the file.
 double series_time(const fs::path& frames_dir, const std::string& participant, const std::string& file_name) {
   const fs::path series = frames_dir / (participant + ".vtk.series");
-  std::ifstream in(series);
-  if (!in) return std::numeric_limits<double>::quiet_NaN();
-  try {
-    const nlohmann::json j = nlohmann::json::parse(in);
-    for (const auto& e : j.at("files"))
-      if (e.at("name").get<std::string>() == file_name) return e.at("time").get<double>();
-  } catch (const nlohmann::json::exception& e) {
-    throw std::runtime_error(series.string() + ": malformed series file: " + e.what());
-  }
+  if (!fs::exists(series)) return std::numeric_limits<double>::quiet_NaN();
+  for (const FrameSeries::Entry& e : read_series(series))
+    if (e.name == file_name) return e.time;
   return std::numeric_limits<double>::quiet_NaN();
 }
 

@@ -2,6 +2,7 @@
 // What one session can carry, header-only so that the scene module refuses a scene the transports cannot
 // run (before anything starts) without linking them.
 #include <cstddef>
+#include <cstdint>
 
 namespace drench::transport {
 
@@ -9,5 +10,8 @@ inline constexpr size_t kMaxNameLength = 47;    // session and participant names
 inline constexpr size_t kMaxParticipants = 16;  // shm: the control segment's participant slots
 // Join, window and heartbeat deadlines (ms): 11.6 days, far from overflowing a steady_clock in ns.
 inline constexpr long kMaxDeadlineMs = 1'000'000'000;
+// Points one participant may publish in a window (state(n)): 2^28, 15 GB of x0, x1 and inverse masses;
+// far above runtime.max_particles' default and below the wire's 32-bit point indices.
+inline constexpr uint64_t kMaxPoints = uint64_t{1} << 28;
 
 }  // namespace drench::transport

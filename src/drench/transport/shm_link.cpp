@@ -10,8 +10,12 @@
 // futex in the shared page with a short timeout, checking the peer's pid and heartbeat between sleeps.
 #include <dirent.h>
 #include <linux/futex.h>
+#include <pwd.h>
 #include <sched.h>
 #include <sys/mman.h>
+#include <sys/random.h>
+#include <sys/stat.h>
+#include <sys/statvfs.h>
 #include <sys/syscall.h>
 #include <unistd.h>
 
@@ -85,6 +89,7 @@ struct Control {
   double t0, dt0;
   char message[256];  // why the session was aborted
   Slot slot[kMaxSlots];
+  uint64_t nonce;  // this session run's random id: a participant of an older run never removes its segments
 };
 
 struct DataHeader {
@@ -227,6 +232,50 @@ void copy_name(char* dst, size_t n, const std::string& s) {
 }
 std::string read_name(const char* src, size_t n) { return std::string(src, strnlen(src, n)); }
 
+// "uid 65534 (nobody)".
+std::string user_name(uid_t uid) {
+  std::string out = "uid " + std::to_string(uid);
+  passwd pw{}, *found = nullptr;
+  char buf[1024];
+  if (getpwuid_r(uid, &pw, buf, sizeof buf, &found) == 0 && found) out += std::string(" (") + pw.pw_name + ")";
+  return out;
+}
+
+// Why segment `name` (its fstat `st`) must not be used ("" when it may): another user owns it, or group or
+// others may write it. Anyone can create /dev/shm/drench.NAME first; such a segment is never mapped.
+std::string squatted(const std::string& name, const struct stat& st) {
+  const std::string seg = "segment /dev/shm/" + name;
+  if (st.st_uid != geteuid())
+    return seg + " belongs to " + user_name(st.st_uid) + ", not to " + user_name(geteuid()) +
+           " who runs this process: refused (remove it, or use another session name)";
+  if (st.st_mode & 022) {
+    char mode[8];
+    std::snprintf(mode, sizeof mode, "%04o", static_cast<unsigned>(st.st_mode & 07777));
+    return seg + " has mode " + mode + ", writable by group or others (drench creates 0600): refused";
+  }
+  return {};
+}
+[[noreturn]] void refuse_squatted(const std::string& why) {
+  throw TransportError(TransportError::Kind::bad_input, {}, "shm: " + why);
+}
+
+// Throws when any segment of the session belongs to another user or is writable by others.
+void check_session_owned(const std::string& session) {
+  const std::string control = control_name(session), prefix = control + ".";
+  DIR* dir = opendir("/dev/shm");
+  if (!dir) return;
+  std::string why;
+  while (dirent* e = readdir(dir)) {
+    const std::string name = e->d_name;
+    struct stat st {};
+    if ((name == control || name.rfind(prefix, 0) == 0) && fstatat(dirfd(dir), e->d_name, &st, AT_SYMLINK_NOFOLLOW) == 0)
+      why = squatted(name, st);
+    if (!why.empty()) break;
+  }
+  closedir(dir);
+  if (!why.empty()) refuse_squatted(why);
+}
+
 // Removes the session's control segment and every data segment of it.
 void remove_session_segments(const std::string& session) {
   bip::shared_memory_object::remove(control_name(session).c_str());
@@ -320,6 +369,18 @@ struct Segment {
   void* base() const { return region.get_address(); }
   size_t size() const { return region.get_size(); }
 
+  // True while /dev/shm/NAME is still this segment (the same inode), not one a later session made.
+  bool is_at_its_name() const {
+    struct stat mine {}, there {};
+    return fstat(shm.get_mapping_handle().handle, &mine) == 0 &&
+           stat(("/dev/shm/" + name).c_str(), &there) == 0 && mine.st_dev == there.st_dev &&
+           mine.st_ino == there.st_ino;
+  }
+  // Removes /dev/shm/NAME only when it is still this segment: never another session's of the same name.
+  void remove_own() const {
+    if (!name.empty() && is_at_its_name()) bip::shared_memory_object::remove(name.c_str());
+  }
+
   // Why the first `need` bytes cannot be used ("" when they can): the mapping is shorter, the file was
   // truncated since (fstat), or a page of it already faulted.
   std::string check(uint64_t need) const {
@@ -342,9 +403,13 @@ struct Segment {
     std::memset(s.base(), 0, bytes);
     return s;
   }
+  // nullopt when the segment does not exist; throws (bad_input) when another user owns it.
   static std::optional<Segment> open(const std::string& name) {
     try {
       bip::shared_memory_object shm(bip::open_only, name.c_str(), bip::read_write);
+      struct stat st {};
+      if (fstat(shm.get_mapping_handle().handle, &st) != 0) return std::nullopt;
+      if (const std::string why = squatted(name, st); !why.empty()) refuse_squatted(why);
       bip::offset_t size = 0;
       if (!shm.get_size(size) || size == 0) return std::nullopt;
       bip::mapped_region region(shm, bip::read_write);
@@ -424,6 +489,14 @@ CheckedHeader checked_header(const Segment& seg, uint64_t triangles, const std::
   return c;
 }
 
+// A session run's id: 64 random bits (never 0, which a zeroed segment holds).
+uint64_t random_nonce() {
+  uint64_t n = 0;
+  while (n == 0)
+    if (getrandom(&n, sizeof n, 0) != static_cast<ssize_t>(sizeof n)) n = static_cast<uint64_t>(now_ns()) ^ getpid();
+  return n;
+}
+
 // A peer's heartbeat from the future cannot be a clock's: a third process wrote it.
 bool beat_from_future(const std::atomic<int64_t>& beat, std::chrono::milliseconds limit) {
   return beat.load(std::memory_order_acquire) - now_ns() > std::chrono::nanoseconds(limit).count();
@@ -451,6 +524,7 @@ class ShmParticipant final : public ParticipantLink {
         if (c->magic == kControlMagic && !peer_dead(c->daemon_pid, c->daemon_beat_ns, limits_.heartbeat) &&
             c->session_state.load() == kJoining) {
           daemon_pid_ = c->daemon_pid.load();
+          nonce_ = c->nonce;
           control_seg_ = std::move(*s);
           break;
         }
@@ -518,8 +592,10 @@ class ShmParticipant final : public ParticipantLink {
   }
 
   StateBuffers state(uint64_t n) override {
-    if (n > capacity_)
-      map_generation(std::max(n, 2 * capacity_), gen_ + 1);  // capacity_ < 2^64 / 56: no wrap
+    if (n > kMaxPoints)
+      bad("state(" + std::to_string(n) + "): more points than one participant may publish (" +
+          std::to_string(kMaxPoints) + ")");
+    if (n > capacity_) map_generation(std::max(n, std::min(2 * capacity_, kMaxPoints)), gen_ + 1);
     count_ = n;
     return StateBuffers{{at<double>(data_, layout_.x0), 3 * n},
                         {at<double>(data_, layout_.x1), 3 * n},
@@ -570,9 +646,10 @@ class ShmParticipant final : public ParticipantLink {
     s.state.store(kLeft, std::memory_order_release);
     ring(control_->daemon_bell);
     heartbeat_.reset();
-    bip::shared_memory_object::remove(data_.name.c_str());
-    // A daemon that died cannot remove its control block: the last one out does.
-    if (peer_dead(control_->daemon_pid, control_->daemon_beat_ns, limits_.heartbeat))
+    data_.remove_own();
+    // A daemon that died cannot remove its control block: the last one out does, but only while the
+    // name is still this session run's (a participant resumed after SIGSTOP may find a new session there).
+    if (peer_dead(control_->daemon_pid, control_->daemon_beat_ns, limits_.heartbeat) && session_still_ours())
       remove_session_segments(session_);
     slot_ = -1;
   }
@@ -582,8 +659,12 @@ class ShmParticipant final : public ParticipantLink {
     const std::optional<DataLayout> layout = data_layout(capacity, decl_.triangles.size());
     if (!layout) bad("state(" + std::to_string(capacity) + "): that many points do not fit in memory");
     const DataLayout& l = *layout;
+    // A segment larger than /dev/shm's free space fails page by page while it is filled (SIGBUS).
+    if (struct statvfs fs {}; statvfs("/dev/shm", &fs) == 0 && l.bytes / fs.f_frsize >= fs.f_bavail)
+      bad("state(" + std::to_string(capacity) + "): its data segment needs " + std::to_string(l.bytes >> 20) +
+          " MiB, /dev/shm has " + std::to_string((fs.f_bavail * fs.f_frsize) >> 20) + " MiB free");
     const std::string name = data_name(session_, slot_, gen);
-    bip::shared_memory_object::remove(name.c_str());  // a stale one of a dead process
+    bip::shared_memory_object::remove(name.c_str());  // a stale one of a dead process of this session run
     Segment seg = Segment::create(name, l.bytes);
     DataHeader* h = header_of(seg);
     h->magic = kDataMagic;
@@ -596,12 +677,24 @@ class ShmParticipant final : public ParticipantLink {
     h->bytes = l.bytes;
     if (!decl_.triangles.empty())
       std::memcpy(at<char>(seg, l.tri), decl_.triangles.data(), 12 * decl_.triangles.size());
-    if (!data_.name.empty()) bip::shared_memory_object::remove(data_.name.c_str());
+    data_.remove_own();
     data_ = std::move(seg);
     capacity_ = capacity;
     layout_ = l;
     gen_ = gen;
     control_->slot[slot_].generation.store(gen, std::memory_order_release);
+  }
+
+  // True when /dev/shm still holds this participant's control segment (the same inode; failing that, a
+  // segment of this session run's nonce), not one of a later session run on the same name.
+  bool session_still_ours() const {
+    if (control_seg_.is_at_its_name()) return true;
+    try {
+      const auto now = Segment::open(control_name(session_));
+      return now && now->size() >= sizeof(Control) && static_cast<const Control*>(now->base())->nonce == nonce_;
+    } catch (const TransportError&) {  // another user's segment: certainly not ours
+      return false;
+    }
   }
 
   // Throws when the daemon died, aborted the session, or the control segment says what no daemon writes.
@@ -628,6 +721,7 @@ class ShmParticipant final : public ParticipantLink {
     if (const uint32_t st = control_->session_state.load(); st > kAborted) field("session_state", st, "0..3");
     if (const int32_t p = control_->daemon_pid.load(); p != daemon_pid_)
       field("daemon_pid", static_cast<uint32_t>(p), std::to_string(daemon_pid_));
+    if (control_->nonce != nonce_) field("nonce", control_->nonce, std::to_string(nonce_));
     if (beat_from_future(control_->daemon_beat_ns, limits_.heartbeat))
       field("daemon_beat_ns", static_cast<uint64_t>(control_->daemon_beat_ns.load()),
             "a time not in the future");
@@ -649,7 +743,7 @@ class ShmParticipant final : public ParticipantLink {
 
   void release_slot() {
     heartbeat_.reset();
-    bip::shared_memory_object::remove(data_.name.c_str());
+    data_.remove_own();
     control_->slot[slot_].state.store(kFree, std::memory_order_release);
     slot_ = -1;
   }
@@ -661,6 +755,7 @@ class ShmParticipant final : public ParticipantLink {
   Control* control_ = nullptr;
   int slot_ = -1;
   int32_t daemon_pid_ = 0;
+  uint64_t nonce_ = 0;  // the session run's, read at join
   bool accepted_ = false;
   uint64_t gen_ = 0, window_ = 0, count_ = 0, capacity_ = 0, published_ = 0;
   uint32_t repeat_ = 0;
@@ -675,6 +770,7 @@ class ShmCoupler final : public CouplerLink {
  public:
   ShmCoupler(const Uri& uri, const Deadlines& d) : session_(uri.session), limits_(d) {
     const std::string name = control_name(session_);
+    check_session_owned(session_);  // another user's segment under this name is never touched
     if (auto old = Segment::open(name); old && old->size() >= sizeof(Control)) {
       auto* c = static_cast<Control*>(old->base());
       if (c->magic == kControlMagic && !peer_dead(c->daemon_pid, c->daemon_beat_ns, limits_.heartbeat))
@@ -690,6 +786,7 @@ class ShmCoupler final : public CouplerLink {
     heartbeat_.emplace(control_->daemon_beat_ns);
     control_->version = kProtocolVersion;
     control_->slots = kMaxSlots;
+    control_->nonce = random_nonce();
     std::atomic_thread_fence(std::memory_order_release);
     control_->magic = kControlMagic;
   }
@@ -828,7 +925,8 @@ class ShmCoupler final : public CouplerLink {
     }
     heartbeat_.reset();
     for (MemberState& m : members_) m.data.reset();
-    remove_session_segments(session_);
+    // A daemon resumed after SIGSTOP may find a later session run on its name: that one's segments stay.
+    if (control_seg_.is_at_its_name()) remove_session_segments(session_);
   }
 
  private:

@@ -54,3 +54,6 @@ add_test(NAME dds_link_tests_in_a_loopback_only_network_namespace
   COMMAND ${CMAKE_CURRENT_SOURCE_DIR}/in_loopback_namespace.sh $<TARGET_FILE:test_dds_link>)
 set_tests_properties(dds_tests_in_a_loopback_only_network_namespace dds_link_tests_in_a_loopback_only_network_namespace
   PROPERTIES LABELS "integration;fault" SKIP_RETURN_CODE 77 TIMEOUT 300)
+
+# The C ABI's limits (drench_state) are tested through the library itself.
+target_link_libraries(test_fault_limits PRIVATE drench_participant)

@@ -21,6 +21,8 @@
 
 namespace drench::test {
 
+inline const std::string kBin = DRENCH_BIN_DIR;  // the drench binaries under test
+
 inline std::mutex& child_registry_mutex() {
   static std::mutex m;
   return m;

@@ -20,7 +20,6 @@ namespace drench::test {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 
-inline const std::string kBin = DRENCH_BIN_DIR;
 inline constexpr double kDt = 0.002;
 
 inline std::string unique_session() {

@@ -118,6 +118,11 @@ struct Process {
   void signal(int sig) const {
     if (!status && pid > 0) kill(pid, sig);
   }
+  // SIGTERM, and SIGCONT so that a stopped child acts on it now (it waited for the SIGKILL after the grace).
+  void terminate() const {
+    signal(SIGTERM);
+    signal(SIGCONT);
+  }
   std::string tail(size_t lines) const {
     std::ifstream in(log);
     std::vector<std::string> all;
@@ -130,7 +135,7 @@ struct Process {
 
 // Stops every child still running: SIGTERM, then SIGKILL after `grace`.
 void stop_all(std::vector<Process>& ps, std::chrono::milliseconds grace) {
-  for (auto& p : ps) p.signal(SIGTERM);
+  for (auto& p : ps) p.terminate();
   const auto start = Clock::now();
   for (;;) {
     bool running = false;
@@ -394,7 +399,7 @@ int run_scene(const RunOptions& o) {
   if (tty && !o.quiet) std::cerr << "\n";
   if (interrupted || failed) {
     // The daemon first: it ends the session so that participants leave cleanly and keep their frames.
-    ps[0].signal(SIGTERM);
+    ps[0].terminate();
     const auto t = Clock::now();
     while (!ps[0].poll() && since(t) < 1.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     stop_all(ps, std::chrono::milliseconds(1500));

@@ -199,6 +199,9 @@ void check_fluids_hold_particles(const Scene& s) {
   }
 }
 
+// How far one window may move the state, in multiples of the scene's extent (a fast jet: 0.05).
+constexpr double kMaxWindowMotion = 1000;
+
 bool in_range(double x) {
   return x >= 1 / kMaxMagnitude && x <= kMaxMagnitude;
 }
@@ -231,6 +234,13 @@ void check_magnitudes(const Scene& s, const Geometry& g) {
            "lets speeds reach " + approx(speed) + " m/s and coordinates " +
                approx(g.reach + speed * s.time.end) + " m" + bound);
   const double extent = (g.box.hi - g.box.lo).norm();
+  // A window's motion far beyond the scene sweeps boxes over that many hash cells: the coupler's broad
+  // phase would not end (gravity -9e18 hung window 0 until the participants' window timeout).
+  const double step = (v0 + g_abs * s.time.dt) * s.time.dt;
+  if (!(step <= kMaxWindowMotion * std::max(extent, s.coupling.thickness)))
+    refuse(s.file, g_abs * s.time.dt > v0 ? "gravity" : "time.dt",
+           "moves the state by " + approx(step) + " m in one window (time.dt), more than " +
+               approx(kMaxWindowMotion) + " times the scene's extent of " + approx(extent) + " m");
   if (!(s.coupling.thickness <= extent))
     refuse(s.file, "coupling.thickness",
            "is " + approx(s.coupling.thickness) + " m, wider than the whole scene (" + approx(extent) +

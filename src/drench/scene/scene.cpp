@@ -20,13 +20,22 @@ constexpr int kMaxDepth = 64;
 // json::parse of `in` (a stream or a string) that throws SceneError naming `what` at nesting level 65.
 template <class Input>
 json parse_bounded(Input&& in, const std::string& what, bool allow_exceptions) {
-  const json::parser_callback_t limit = [&](int depth, json::parse_event_t event, json&) {
+  std::vector<std::string> keys;  // the key of each open object member, "" for array levels
+  const json::parser_callback_t limit = [&](int depth, json::parse_event_t event, json& parsed) {
     // depth counts the containers around this one: the outermost object starts at depth 0.
-    if ((event == json::parse_event_t::object_start || event == json::parse_event_t::array_start) &&
-        depth >= kMaxDepth)
-      throw SceneError(what + ": nesting deeper than " + std::to_string(kMaxDepth) +
-                       " levels of arrays and objects; refused");
-    return true;
+    const auto d = static_cast<size_t>(depth);
+    if (event == json::parse_event_t::key) {
+      keys.resize(d);
+      keys[d - 1] = parsed.get<std::string>();
+    }
+    if (event != json::parse_event_t::object_start && event != json::parse_event_t::array_start) return true;
+    keys.resize(d);
+    if (depth < kMaxDepth) return true;
+    std::string at;
+    for (const std::string& k : keys)
+      if (!k.empty()) at += (at.empty() ? "" : ".") + k;
+    throw SceneError(what + ": " + (at.empty() ? "" : "'" + at + "': ") + "nesting deeper than " +
+                     std::to_string(kMaxDepth) + " levels of arrays and objects; refused");
   };
   return json::parse(std::forward<Input>(in), limit, allow_exceptions);
 }
@@ -35,7 +44,11 @@ json parse_bounded(Input&& in, const std::string& what, bool allow_exceptions) {
 class Reader {
  public:
   Reader(const json& j, std::string path, const std::filesystem::path& file) : j_(j), path_(std::move(path)), file_(file) {
-    if (!j_.is_object()) fail(path_, "must be an object");
+    if (j_.is_object()) return;
+    if (path_.empty())  // the document itself: there is no key to name ('' named nothing)
+      throw SceneError(file_.string() + ": the scene (the file's top level) must be a JSON object, not " +
+                       j_.type_name());
+    fail(path_, "must be an object");
   }
   ~Reader() noexcept(false) {
     if (std::uncaught_exceptions()) return;

@@ -24,7 +24,8 @@ namespace {
 
 using Seconds = std::chrono::duration<double>;
 const std::vector<std::string> kVictims = {"drench run", "drench-coupler", "water", "cloth", "plate"};
-constexpr int kWindows = 150;  // time.end 0.3 s at dt 0.002: long enough to be hit, short to finish
+constexpr int kHeartbeatMs = 1000;  // the default: a shorter DDS lease lapsed on a loaded machine
+constexpr int kWindows = 1000;      // time.end 2 s at dt 0.002: about 2 s of run, still running when hit
 
 std::vector<std::string> env_of_run() {
   return {"CYCLONEDDS_URI=file://" DRENCH_DDS_LOOPBACK_CONFIG, "OMP_NUM_THREADS=1"};
@@ -33,7 +34,7 @@ std::vector<std::string> env_of_run() {
 nlohmann::json campaign_scene() {
   nlohmann::json j = small_scene();
   j["time"]["end"] = 0.002 * kWindows;
-  j["runtime"] = {{"heartbeat_ms", 400}, {"window_timeout_ms", 3000}, {"join_timeout_ms", 10000}};
+  j["runtime"] = {{"heartbeat_ms", kHeartbeatMs}, {"window_timeout_ms", 5000}, {"join_timeout_ms", 10000}};
   return j;
 }
 
@@ -98,6 +99,16 @@ double wait_all_ended(const std::vector<pid_t>& pids, std::chrono::steady_clock:
   return last;
 }
 
+// The end of every log of the run, and what each child is doing (for a failure's message).
+std::string logs_of(const fs::path& out, const std::vector<pid_t>& pids) {
+  std::string all;
+  for (const auto& e : fs::directory_iterator(out / "logs"))
+    if (e.path().extension() == ".log")
+      all += "== " + e.path().filename().string() + "\n" + read_file(e.path());
+  for (pid_t p : pids) all += "pid " + std::to_string(p) + " '" + state_of(p) + "' " + command_of(p) + "\n";
+  return all;
+}
+
 // A stopped launcher: its children run the scene to the end; after SIGCONT it writes the summary.
 void expect_stopped_launcher_finishes(Child& run, const std::vector<pid_t>& pids, const fs::path& out) {
   wait_stopped(run.pid());
@@ -141,12 +152,12 @@ void run_case(const Case& c, const RunDir& d, const fs::path& scene) {
   } else {
     const auto rc = run.wait_for(10s);
     took = Seconds(std::chrono::steady_clock::now() - t).count();
-    ASSERT_TRUE(rc.has_value()) << run.log();
+    ASSERT_TRUE(rc.has_value()) << "drench run still runs 10 s after the signal:\n" << logs_of(out, pids);
     EXPECT_NE(*rc, 0) << run.log();
     EXPECT_NE(run.log().find(c.victim), std::string::npos) << "drench run does not name " << c.victim << ":\n"
                                                            << run.log();
-    // A killed child: within 2 s; a stopped one: its heartbeat deadline (0.4 s) and well under 2 s more.
-    EXPECT_LT(took, 2.0 + (c.signal == SIGSTOP ? 0.4 : 0.0)) << run.log();
+    // A killed child: within 2 s; a stopped one: its heartbeat deadline and well under 2 s more.
+    EXPECT_LT(took, 2.0 + (c.signal == SIGSTOP ? kHeartbeatMs / 1000.0 : 0.0)) << run.log();
     EXPECT_GE(wait_all_ended(pids, t, took + 0.5), 0) << "drench run exited and left a child running";
   }
   std::printf(

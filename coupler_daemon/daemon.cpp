@@ -330,6 +330,9 @@ int run(const Options& o) {
   }
   std::signal(SIGINT, on_signal);
   std::signal(SIGTERM, on_signal);
+  // A coupler stopped when drench run dies gets SIGHUP + SIGCONT from the kernel (its process group is
+  // orphaned): it ends the session and removes the segments instead of dying of SIGHUP and leaving them.
+  std::signal(SIGHUP, on_signal);
   const ParentWatch parent(o.parent_pid);
 
   const tr::Deadlines d = deadlines(o, s);

@@ -196,6 +196,38 @@ TEST_P(FaultCampaign, sigstop_of_the_launcher_the_coupler_and_each_adapter_at_a_
   campaign(GetParam(), SIGSTOP, 29);
 }
 
+// Both at once: the coupler stopped, then drench run killed, in a session of its own (as from a terminal or a
+// service), so its children go to init. The adapters die of their SIGTERM; the coupler's process group is
+// orphaned with a stopped member, so the kernel sends it SIGHUP and SIGCONT: it died of the SIGHUP and left
+// every segment of the session behind. It now ends the session on SIGHUP as on SIGTERM.
+TEST(FaultCampaignShm, a_stopped_coupler_whose_launcher_is_killed_ends_and_removes_the_segments) {
+  Watchdog dog(60s, "stopped coupler, killed launcher");
+  RunDir d("stopped_coupler_killed_launcher");
+  const fs::path scene = d.scene(campaign_scene()), out = d.dir / "out";
+  Child run({"/usr/bin/setsid", kBin + "/drench", "run", scene.string(), "--out", out.string(), "--quiet"},
+            d.dir / "run.log", env_of_run());
+  ASSERT_TRUE(wait_for_progress(out, 5, 30s)) << run.log();
+  auto kids = children_by_name(run.pid());
+  ASSERT_EQ(kids.size(), 4u) << "drench-coupler and three adapters";
+  std::vector<pid_t> pids;
+  for (const auto& [name, pid] : kids) pids.push_back(pid);
+  kill(kids["drench-coupler"], SIGSTOP);
+  wait_stopped(kids["drench-coupler"]);
+  const auto t = std::chrono::steady_clock::now();
+  run.signal(SIGKILL);
+  ASSERT_TRUE(run.wait_for(2s).has_value());
+  const double took = wait_all_ended(pids, t, 3.0);
+  EXPECT_GE(took, 0) << logs_of(out, pids);
+  EXPECT_NE(read_file(out / "logs" / "coupler.log").find("is gone"), std::string::npos) << logs_of(out, pids);
+  std::vector<std::string> left;
+  for (int i = 0; i < 100 && !(left = drench_segments(run.pid())).empty(); ++i)
+    std::this_thread::sleep_for(10ms);
+  EXPECT_TRUE(left.empty()) << left.front();
+  std::printf("stopped coupler, killed drench run: every process ended %.3f s after the SIGKILL\n", took);
+  for (pid_t p : pids)
+    if (!ended(p)) kill(p, SIGKILL);
+}
+
 INSTANTIATE_TEST_SUITE_P(Transports, FaultCampaign, ::testing::Values("shm", "dds"));
 
 }  // namespace

@@ -69,3 +69,6 @@ set(DRENCH_PYTHON /usr/bin/python3 CACHE FILEPATH "The Python (with numpy) the P
 target_compile_definitions(test_external PRIVATE DRENCH_PYTHON="${DRENCH_PYTHON}"
   DRENCH_LIBRARY="$<TARGET_FILE:drench_participant>")
 add_dependencies(test_external drench drench-mesh drench_participant)
+
+# The C ABI's limits (drench_state) are tested through the library itself.
+target_link_libraries(test_fault_limits PRIVATE drench_participant)

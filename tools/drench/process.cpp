@@ -96,6 +96,11 @@ void Process::signal(int sig) const {
   if (!status && pid > 0) kill(pid, sig);
 }
 
+void Process::terminate() const {
+  signal(SIGTERM);
+  signal(SIGCONT);
+}
+
 std::string Process::tail(size_t lines) const {
   std::ifstream in(log);
   std::vector<std::string> all;
@@ -107,7 +112,7 @@ std::string Process::tail(size_t lines) const {
 }
 
 void stop_all(std::vector<Process>& ps, std::chrono::milliseconds grace) {
-  for (auto& p : ps) p.signal(SIGTERM);
+  for (auto& p : ps) p.terminate();
   const auto start = std::chrono::steady_clock::now();
   for (;;) {
     bool running = false;

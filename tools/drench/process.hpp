@@ -30,6 +30,8 @@ struct Process {
   // True once the child has ended (status set); never blocks.
   bool poll();
   void signal(int sig) const;
+  // SIGTERM, and SIGCONT so that a stopped child acts on it now (it waited for the SIGKILL after the grace).
+  void terminate() const;
   // The last `lines` lines of the log, indented.
   std::string tail(size_t lines) const;
 

@@ -415,7 +415,7 @@ int run_scene(const RunOptions& o) {
   if (tty && !o.quiet) std::cerr << "\n";
   if (interrupted || failed) {
     // The daemon first: it ends the session so that participants leave cleanly and keep their frames.
-    ps[0].signal(SIGTERM);
+    ps[0].terminate();
     const auto t = Clock::now();
     while (!ps[0].poll() && since(t) < 1.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     stop_all(ps, std::chrono::milliseconds(1500));

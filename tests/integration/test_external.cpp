@@ -18,7 +18,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-const std::string kBin = DRENCH_BIN_DIR, kSource = DRENCH_SOURCE_DIR, kPython = DRENCH_PYTHON;
+const std::string kSource = DRENCH_SOURCE_DIR, kPython = DRENCH_PYTHON;
 const std::string kDdsConfig = "CYCLONEDDS_URI=file://" DRENCH_DDS_LOOPBACK_CONFIG;
 
 // Why the Python tests cannot run here, or empty when they can (Debian's python3 with python3-numpy).

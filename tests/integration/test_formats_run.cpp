@@ -19,7 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-const std::string kBin = DRENCH_BIN_DIR;
+
 
 // A block falling onto a jet's stream, everything below y = 0 removed: particles come and go, and the
 // solver sorts its arrays by cell every window.

@@ -23,7 +23,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-const std::string kBin = DRENCH_BIN_DIR;
+
 const std::string kPython = "/usr/bin/python3";
 const std::string kScript = std::string(DRENCH_SOURCE_DIR) + "/tests/integration/formats_tools.py";
 

@@ -19,7 +19,7 @@ namespace {
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
 using nlohmann::json;
-const std::string kBin = DRENCH_BIN_DIR;
+
 
 // 64 particles in free fall 2 cm above a 10 x 10 cloth pinned at its corners, which sags under gravity.
 json drop_scene(const std::string& name) {

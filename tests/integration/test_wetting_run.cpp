@@ -19,7 +19,7 @@ namespace {
 
 namespace fs = std::filesystem;
 using namespace std::chrono_literals;
-const std::string kBin = DRENCH_BIN_DIR;
+
 
 constexpr int kCells = 10;
 

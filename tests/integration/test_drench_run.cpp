@@ -127,6 +127,45 @@ TEST(DrenchRunOutput, a_rerun_into_a_used_folder_leaves_only_its_own_frames) {
   EXPECT_NEAR(nlohmann::json::parse(in)["simulated_time"].get<double>(), 0.02, 1e-9);
 }
 
+// Exit codes (DESIGN): 2 for input that is not what it should be, whichever command reads it (a malformed
+// particle file, mesh or query file), 5 for a failure of drench itself (here a broken installation: drench run
+// without the drench-coupler beside it).
+TEST(DrenchExitCodes, bad_files_give_2_naming_the_file_and_a_broken_installation_5) {
+  Watchdog dog(60s, "exit codes");
+  RunDir d("exit_codes");
+  std::ofstream(d.dir / "bad.vtk") << "# vtk DataFile Version 3.0\nnot a particle file\nASCII\nDATASET POLYDATA\nPOINTS x double\n";
+  std::ofstream(d.dir / "bad.obj") << "v 0 0 0\nv 1 0 0\nf 1 2 9\n";
+  std::ofstream(d.dir / "good.obj") << "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n";
+  std::ofstream(d.dir / "bad.csv") << "this,is,not\na,query,file\n";
+  const std::vector<std::pair<std::vector<std::string>, std::string>> bad = {
+      {{kBin + "/drench", "reconstruct", (d.dir / "bad.vtk").string(), "-r", "0.0025", "-o",
+        (d.dir / "s.obj").string()},
+       "bad.vtk"},
+      {{kBin + "/drench", "intersections", (d.dir / "bad.obj").string(), (d.dir / "good.obj").string()},
+       "bad.obj"},
+      {{kBin + "/drench", "ccd-bench", (d.dir / "bad.csv").string()}, "bad.csv"},
+  };
+  int k = 0;
+  for (const auto& [argv, file] : bad) {
+    Child c(argv, d.dir / ("bad" + std::to_string(k++) + ".log"));
+    EXPECT_EQ(c.wait_for(20s), 2) << c.log();
+    EXPECT_NE(c.log().find(file), std::string::npos) << "the message names the file: " << c.log();
+    EXPECT_EQ(c.log().find("internal error"), std::string::npos) << c.log();
+  }
+  // Positive control of the other side: the good mesh against itself is read and counted (exit 0).
+  Child ok({kBin + "/drench", "intersections", (d.dir / "good.obj").string(), (d.dir / "good.obj").string()},
+           d.dir / "ok.log");
+  EXPECT_EQ(ok.wait_for(20s), 0) << ok.log();
+  // drench alone in a folder: it cannot start drench-coupler, which is drench's failure, not the scene's.
+  fs::create_directories(d.dir / "lonely");
+  fs::copy_file(kBin + "/drench", d.dir / "lonely" / "drench");
+  Child lonely({(d.dir / "lonely" / "drench").string(), "run", d.scene(small_scene()).string(), "--out",
+                (d.dir / "o").string()},
+               d.dir / "lonely.log");
+  EXPECT_EQ(lonely.wait_for(20s), 5) << lonely.log();
+  EXPECT_NE(lonely.log().find("drench-coupler"), std::string::npos) << lonely.log();
+}
+
 TEST(DrenchRunBadInput, bad_scenes_are_refused_with_exit_2_before_anything_starts) {
   Watchdog dog(60s, "bad scenes");
   RunDir d("bad");

@@ -11,7 +11,7 @@ namespace drench::cli {
 int ccd_bench(const std::vector<std::string>& files) {
   std::vector<CcdQuery> queries;
   for (const auto& f : files) {
-    auto q = read_ccd_queries(f);
+    auto q = as_input([&] { return read_ccd_queries(f); });
     queries.insert(queries.end(), q.begin(), q.end());
   }
   long positives = 0, fn = 0, fp = 0;

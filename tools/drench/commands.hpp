@@ -1,8 +1,28 @@
 #pragma once
+#include <stdexcept>
 #include <string>
 #include <vector>
 
 namespace drench::cli {
+
+// Input that is not what it should be (a file the user named, an option): the command exits 2 with its
+// message. Any other exception reaching main is an internal error: exit 5 (DESIGN: exit codes).
+struct BadInput : std::runtime_error {
+  using std::runtime_error::runtime_error;
+};
+
+// Runs f (reading or writing a file the user named, checking options) and reports what it throws as
+// BadInput, so that a bad file is told apart from a failure of drench itself.
+template <class F>
+decltype(auto) as_input(F&& f) {
+  try {
+    return f();
+  } catch (const BadInput&) {
+    throw;
+  } catch (const std::exception& e) {
+    throw BadInput(e.what());
+  }
+}
 
 int ccd_bench(const std::vector<std::string>& files);
 

@@ -10,7 +10,7 @@
 namespace drench::cli {
 
 int intersections(const std::string& a, const std::string& b, bool json) {
-  const ObjMesh ma = read_mesh_obj(a), mb = read_mesh_obj(b);
+  const ObjMesh ma = as_input([&] { return read_mesh_obj(a); }), mb = as_input([&] { return read_mesh_obj(b); });
   const std::size_t n = count_intersecting_pairs(ma.vertices, ma.triangles, mb.vertices, mb.triangles);
   if (json)
     std::cout << nlohmann::json{{"a", a},

@@ -156,9 +156,12 @@ int main(int argc, char** argv) {
       return drench::cli::reconstruct(ro);
     }
     if (*inter) return drench::cli::intersections(inter_a, inter_b, inter_json);
-  } catch (const std::exception& e) {
+  } catch (const drench::cli::BadInput& e) {
     std::cerr << "drench: " << e.what() << "\n";
     return 2;
+  } catch (const std::exception& e) {
+    std::cerr << "drench: internal error: " << e.what() << "\n";
+    return 5;
   }
   return 0;
 }

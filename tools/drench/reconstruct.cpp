@@ -120,15 +120,15 @@ void write_section(const ReconstructOptions& o, const ReconstructParams& p,
 // One particle file to one surface file; prints its line (or JSON object).
 void reconstruct_file(const ReconstructOptions& o, const ReconstructParams& p, const ObjMesh& cloth,
                       const std::filesystem::path& in, const std::filesystem::path& out) {
-  const std::vector<Vec3> particles = read_particles(in).positions;
+  const std::vector<Vec3> particles = as_input([&] { return read_particles(in).positions; });
   const Reconstruction rec = reconstruct(particles, p, cloth.vertices, cloth.triangles);
-  write_surface(out, rec.mesh);
+  as_input([&] { write_surface(out, rec.mesh); });
   nlohmann::json j = stats_json(rec, p.contact_aware && !cloth.triangles.empty());
   if (!cloth.triangles.empty())
     j["intersections"] =
         count_intersecting_pairs(rec.mesh.vertices, rec.mesh.triangles, cloth.vertices, cloth.triangles);
   if (!o.section_png.empty()) {
-    write_section(o, p, particles, cloth, rec);
+    as_input([&] { write_section(o, p, particles, cloth, rec); });
     j["section_png"] = o.section_png;
   }
   if (o.json) {
@@ -149,20 +149,21 @@ void reconstruct_file(const ReconstructOptions& o, const ReconstructParams& p, c
 // number (against --cloth's file of that number when it has a `{}`), then a series of the outputs with the
 // inputs' times (from their series; else the frame number).
 void reconstruct_sequence(const ReconstructOptions& o, const ReconstructParams& p, const ObjMesh& cloth) {
-  const std::vector<PatternMatch> frames = match_frame_pattern(o.particles);
-  if (frames.empty()) throw std::invalid_argument("no particle file matches '" + o.particles + "'");
+  const std::vector<PatternMatch> frames = as_input([&] { return match_frame_pattern(o.particles); });
+  if (frames.empty()) throw BadInput("no particle file matches '" + o.particles + "'");
   const std::filesystem::path in_series = frame_pattern_series(o.particles);
-  const auto times =
-      std::filesystem::exists(in_series) ? read_series(in_series) : std::vector<FrameSeries::Entry>{};
+  const auto times = as_input([&] {
+    return std::filesystem::exists(in_series) ? read_series(in_series) : std::vector<FrameSeries::Entry>{};
+  });
   std::vector<FrameSeries::Entry> listed;
   for (const PatternMatch& m : frames) {
     const std::filesystem::path out = fill_frame_pattern(o.output, m.number);
-    if (!out.parent_path().empty()) std::filesystem::create_directories(out.parent_path());
+    if (!out.parent_path().empty()) as_input([&] { std::filesystem::create_directories(out.parent_path()); });
     if (is_frame_pattern(o.cloth)) {  // the cloth of the same frame
       const std::filesystem::path c = fill_frame_pattern(o.cloth, m.number);
       if (!std::filesystem::is_regular_file(c))
-        throw std::invalid_argument("--cloth " + c.string() + ": no such file");
-      reconstruct_file(o, p, read_mesh_obj(c), m.file, out);
+        throw BadInput("--cloth " + c.string() + ": no such file");
+      reconstruct_file(o, p, as_input([&] { return read_mesh_obj(c); }), m.file, out);
     } else {
       reconstruct_file(o, p, cloth, m.file, out);
     }
@@ -170,7 +171,7 @@ void reconstruct_sequence(const ReconstructOptions& o, const ReconstructParams& 
     for (const auto& e : times)
       if (e.name == m.file.filename().string()) time = e.time;
     listed.push_back({-1, out.filename().string(), time});
-    write_series(frame_pattern_series(o.output), listed);
+    as_input([&] { write_series(frame_pattern_series(o.output), listed); });
   }
   if (!o.json)
     std::printf("%zu frames; series: %s\n", frames.size(), frame_pattern_series(o.output).string().c_str());
@@ -179,9 +180,10 @@ void reconstruct_sequence(const ReconstructOptions& o, const ReconstructParams& 
 }  // namespace
 
 int reconstruct(const ReconstructOptions& o) {
-  const ReconstructParams p = params_of(o);  // everything checked before reading files or computing
+  // Everything checked before reading files or computing.
+  const ReconstructParams p = as_input([&] { return params_of(o); });
   ObjMesh cloth;
-  if (!o.cloth.empty() && !is_frame_pattern(o.cloth)) cloth = read_mesh_obj(o.cloth);
+  if (!o.cloth.empty() && !is_frame_pattern(o.cloth)) cloth = as_input([&] { return read_mesh_obj(o.cloth); });
   if (is_frame_pattern(o.particles))
     reconstruct_sequence(o, p, cloth);
   else

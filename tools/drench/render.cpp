@@ -7,6 +7,7 @@
 #include <iostream>
 #include <stdexcept>
 
+#include "commands.hpp"
 #include "drench/io/png.hpp"
 #include "drench/io/render.hpp"
 
@@ -39,16 +40,17 @@ void check_options(const RenderOptions& o) {
 
 int render_command(const RenderOptions& o) {
   try {
-    check_options(o);
-    const RenderScene scene = load_frame(o.dir, o.frame);
-    write_png(o.output, render(scene, parse_view(o.view), o.width, o.height));
+    as_input([&] { check_options(o); });
+    const RenderScene scene = as_input([&] { return load_frame(o.dir, o.frame); });
+    const RgbImage picture = render(scene, parse_view(o.view), o.width, o.height);
+    as_input([&] { write_png(o.output, picture); });
     std::size_t particles = 0, triangles = 0;
     for (const RenderParticles& p : scene.particles) particles += p.positions.size();
     for (const RenderMesh& m : scene.meshes) triangles += m.triangles.size();
     std::cout << "wrote " << o.output << ": frame " << scene.frame << ", " << o.view << " view, " << particles
               << " particles, " << triangles << " triangles\n";
     return 0;
-  } catch (const std::exception& e) {
+  } catch (const BadInput& e) {
     std::cerr << "drench render: " << e.what() << "\n";
     return 2;
   }

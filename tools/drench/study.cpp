@@ -19,6 +19,7 @@
 #include <nlohmann/json.hpp>
 #include <thread>
 
+#include "commands.hpp"
 #include "drench/io/plot.hpp"
 #include "drench/io/png.hpp"
 #include "drench/scene/scene.hpp"
@@ -36,11 +37,6 @@ volatile std::sig_atomic_t g_interrupted = 0;
 extern "C" void on_study_interrupt(int) {
   g_interrupted = 1;
 }
-
-// Bad command-line input: exit 2, nothing started.
-struct BadInput : std::runtime_error {
-  using std::runtime_error::runtime_error;
-};
 
 struct Axis {
   std::string key;                  // as typed

@@ -72,6 +72,14 @@ struct BadScene {
 
 // Each case: small_scene() edited, `drench run` exits 2 within 20 s naming the key (message), the file, and
 // starts nothing (no output directory).
+// The rest of the first line of `log` that starts with `prefix` ("" when none does).
+std::string first_line_after(const std::string& log, const std::string& prefix) {
+  std::istringstream in(log);
+  for (std::string line; std::getline(in, line);)
+    if (line.rfind(prefix, 0) == 0) return line.substr(prefix.size());
+  return "";
+}
+
 void expect_refused(const RunDir& d, const std::vector<BadScene>& cases) {
   for (const BadScene& c : cases) {
     nlohmann::json j = small_scene();
@@ -85,6 +93,12 @@ void expect_refused(const RunDir& d, const std::vector<BadScene>& cases) {
     EXPECT_NE(run.log().find(scene.string()), std::string::npos)
         << c.name << " does not name the file: " << run.log();
     EXPECT_FALSE(fs::exists(out)) << c.name << ": something started";
+    // drench check gives the same exit code and the same message (after its own prefix).
+    Child check({kBin + "/drench", "check", scene.string()}, d.dir / (c.name + ".check.log"));
+    EXPECT_EQ(check.wait_for(20s), 2) << c.name << ": " << check.log();
+    const std::string run_says = first_line_after(run.log(), "drench run: ");
+    EXPECT_FALSE(run_says.empty()) << c.name << ": " << run.log();
+    EXPECT_EQ(first_line_after(check.log(), "drench check: "), run_says) << c.name;
   }
 }
 

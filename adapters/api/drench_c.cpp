@@ -5,7 +5,6 @@
 
 #include "drench/drench.h"
 #include "drench/participant.hpp"
-#include "drench/transport/limits.hpp"
 
 struct drench_participant {
   drench::Participant cpp;
@@ -91,11 +90,6 @@ int drench_next_window(drench_participant* p, drench_window* w) {
 int drench_state(drench_participant* p, uint64_t n, double** x0, double** x1, double** inv_mass) {
   if (!p || !x0 || !x1 || !inv_mass) {
     last_error = "drench_state: NULL argument";
-    return DRENCH_ERROR;
-  }
-  if (n > drench::transport::kMaxPoints) {  // a window's buffers for 2^31 points blocked in the allocation
-    last_error = "drench_state: n = " + std::to_string(n) + " points, more than one participant may publish (" +
-                 std::to_string(drench::transport::kMaxPoints) + ")";
     return DRENCH_ERROR;
   }
   return guarded([&] {

@@ -37,7 +37,7 @@ TEST_P(FaultLimits, drench_state_of_2_to_the_31_points_returns_an_error_instead_
   std::printf("drench_state(p, 2^31) over %s: error after %.6f s: %s\n", GetParam().c_str(), took,
               drench_last_error());
   EXPECT_NE(
-      std::string(drench_last_error()).find("n = 2147483648 points, more than one participant may publish"),
+      std::string(drench_last_error()).find("state(2147483648): more points than one participant may publish"),
       std::string::npos)
       << drench_last_error();
   drench_finalize(p);

@@ -387,6 +387,8 @@ class DdsParticipantLink final : public ParticipantLink {
 
   StateBuffers state(uint64_t n) override {
     require_joined("state");
+    if (const std::string why = state_size_refusal(n); !why.empty())  // 2^31 points blocked in resize()
+      throw TransportError(Kind::bad_input, "", "participant '" + name_ + "': " + why);
     x0_.resize(3 * n);
     x1_.resize(3 * n);
     w_.resize(n);

@@ -594,9 +594,7 @@ class ShmParticipant final : public ParticipantLink {
   }
 
   StateBuffers state(uint64_t n) override {
-    if (n > kMaxPoints)
-      bad("state(" + std::to_string(n) + "): more points than one participant may publish (" +
-          std::to_string(kMaxPoints) + ")");
+    if (const std::string why = state_size_refusal(n); !why.empty()) bad(why);
     if (n > capacity_) map_generation(std::max(n, std::min(2 * capacity_, kMaxPoints)), gen_ + 1);
     count_ = n;
     return StateBuffers{{at<double>(data_, layout_.x0), 3 * n},

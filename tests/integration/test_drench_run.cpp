@@ -512,6 +512,38 @@ TEST_P(DrenchRunFault, sigkill_of_drench_run_ends_every_child_within_2s_and_remo
 
 INSTANTIATE_TEST_SUITE_P(Transports, DrenchRunFault, ::testing::Values("shm", "dds"));
 
+// A coupler that is stopped after every participant ended well is noticed by no peer (none is left), so drench
+// run itself gives it the longer of the join and window timeouts (and two heartbeats), then stops it and exits 3
+// naming it. Here the only participant is an external command that ends at once; the coupler, waiting for it
+// to join, is stopped before its own 1 s join timeout.
+TEST(DrenchRunFault, a_coupler_stopped_after_every_participant_ended_is_stopped_and_named) {
+  Watchdog dog(60s, "stopped coupler after the participants");
+  RunDir d("stopped_coupler");
+  nlohmann::json j = small_scene();
+  j["participants"] = nlohmann::json::array(
+      {{{"name", "water"}, {"solver", "external"}, {"role", "fluid"}, {"command", {"/bin/true"}}}});
+  j["runtime"] = {{"join_timeout_ms", 1000}, {"window_timeout_ms", 1000}, {"heartbeat_ms", 200}};
+  const fs::path scene = d.scene(j), out = d.dir / "out";
+  const auto t0 = std::chrono::steady_clock::now();
+  Child run({kBin + "/drench", "run", scene.string(), "--out", out.string()}, d.dir / "run.log");
+  pid_t coupler = -1;
+  while (coupler < 0 && std::chrono::steady_clock::now() - t0 < 5s) {
+    for (pid_t p : children_of(run.pid()))
+      if (command_of(p).find("drench-coupler") != std::string::npos) coupler = p;
+    std::this_thread::sleep_for(1ms);
+  }
+  ASSERT_GT(coupler, 0) << run.log();
+  ASSERT_EQ(kill(coupler, SIGSTOP), 0);
+  const auto rc = run.wait_for(20s);
+  const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t0).count();
+  ASSERT_TRUE(rc.has_value()) << "drench run waited for the stopped coupler: " << run.log();
+  EXPECT_EQ(*rc, 3) << run.log();
+  EXPECT_NE(run.log().find("drench-coupler did not end within"), std::string::npos) << run.log();
+  std::printf("drench run ended %.2f s after it started (linger 1.4 s)\n", took);
+  EXPECT_NE(kill(coupler, 0), 0) << "the stopped coupler still exists";
+  EXPECT_TRUE(drench_segments(run.pid()).empty());
+}
+
 // 100,000 nested brackets overflowed the stack of every process that read the scene (dump() in an error
 // message, a recursive copy). Refused while parsing, with exit 2 naming the file, by each of them.
 TEST(DrenchRunFaultInput, json_nested_100000_deep_is_refused_with_exit_2_by_every_process) {

@@ -279,6 +279,67 @@ void start_participants(const scene::Scene& s, const std::vector<std::vector<std
   }
 }
 
+// What watching the children ended with: all done, a child that failed (or, `hung`, a coupler that did not
+// end after every participant had), or Ctrl-C.
+struct Watched {
+  const Process* failed = nullptr;
+  std::string hung;  // why the coupler counts as failed although it runs
+  bool interrupted = false;
+};
+
+// One progress line from the coupler's progress.json (on a terminal rewritten in place).
+void print_progress(const fs::path& out, Clock::time_point started, bool tty) {
+  const auto pr = read_json(out / "logs" / "progress.json");
+  if (!pr.is_object()) return;
+  const double w = pr.value("window", 0.0), total = pr.value("windows", 1.0), el = since(started);
+  const double rate = w / std::max(el, 1e-9);
+  char line[200];
+  std::snprintf(line, sizeof line, "window %.0f/%.0f  t = %.4f s  %.1f windows/s  ETA %s  leaks %lld", w, total,
+                pr.value("t", 0.0), rate, format_seconds(rate > 0 ? (total - w) / rate : NAN).c_str(),
+                pr.value("leaks", 0LL));
+  if (tty) std::cerr << "\r" << line << "\033[K" << std::flush;
+  else std::cerr << "drench run: " << line << "\n";
+}
+
+// Polls the children (ps[0] the coupler) until all are done, one fails, Ctrl-C comes, or the coupler is still
+// running `linger` after every participant ended well (stopped, or stuck after the last window: nobody else
+// would notice, and drench run would wait for ever).
+Watched watch(std::vector<Process>& ps, const RunOptions& o, const fs::path& out, Clock::time_point started,
+              std::chrono::milliseconds linger) {
+  const bool tty = isatty(STDERR_FILENO);
+  auto last_print = Clock::now();
+  std::optional<Clock::time_point> participants_done;
+  Watched w;
+  for (;;) {
+    bool all_done = true, participants = true;
+    for (auto& p : ps) {
+      if (p.poll() && *p.status != 0 && !w.failed) w.failed = &p;
+      all_done &= p.status.has_value();
+      if (&p != &ps[0]) participants &= p.status.has_value();
+    }
+    if (all_done || w.failed) break;
+    if (g_interrupted) {
+      w.interrupted = true;
+      break;
+    }
+    if (participants && !participants_done) participants_done = Clock::now();
+    if (participants_done && Clock::now() - *participants_done > linger) {
+      w.failed = &ps[0];
+      w.hung = "did not end within " + format_seconds(std::chrono::duration<double>(linger).count()) +
+               " after every participant had (the longer of runtime.join_timeout_ms and window_timeout_ms, "
+               "and two heartbeats)";
+      break;
+    }
+    if (!o.quiet && since(last_print) > (tty ? 0.2 : 2.0)) {
+      last_print = Clock::now();
+      print_progress(out, started, tty);
+    }
+    std::this_thread::sleep_for(std::chrono::milliseconds(20));
+  }
+  if (tty && !o.quiet) std::cerr << "\n";
+  return w;
+}
+
 }  // namespace
 
 int check_scene(const RunOptions& o) {
@@ -380,51 +441,31 @@ int run_scene(const RunOptions& o) {
     std::cerr << "drench run: " << s.name << " on " << o.transport << ", " << s.time.windows() << " windows, "
               << s.participants.size() << " participants; output in " << out.string() << "\n";
 
-  // 3. Watch: progress, a failing child, Ctrl-C.
-  const bool tty = isatty(STDERR_FILENO);
-  auto last_print = Clock::now();
-  const Process* failed = nullptr;
-  bool interrupted = false;
-  for (;;) {
-    bool all_done = true;
-    for (auto& p : ps) {
-      if (p.poll() && *p.status != 0 && !failed) failed = &p;
-      all_done &= p.status.has_value();
-    }
-    if (all_done || failed) break;
-    if (g_interrupted) {
-      interrupted = true;
-      break;
-    }
-    if (!o.quiet && since(last_print) > (tty ? 0.2 : 2.0)) {
-      last_print = Clock::now();
-      const auto pr = read_json(out / "logs" / "progress.json");
-      if (pr.is_object()) {
-        const double w = pr.value("window", 0.0), total = pr.value("windows", 1.0), el = since(started);
-        const double rate = w / std::max(el, 1e-9);
-        char line[200];
-        std::snprintf(line, sizeof line, "window %.0f/%.0f  t = %.4f s  %.1f windows/s  ETA %s  leaks %lld", w, total,
-                      pr.value("t", 0.0), rate, format_seconds(rate > 0 ? (total - w) / rate : NAN).c_str(),
-                      pr.value("leaks", 0LL));
-        if (tty) std::cerr << "\r" << line << "\033[K" << std::flush;
-        else std::cerr << "drench run: " << line << "\n";
-      }
-    }
-    std::this_thread::sleep_for(std::chrono::milliseconds(20));
-  }
-  if (tty && !o.quiet) std::cerr << "\n";
-  if (interrupted || failed) {
+  // 3. Watch: progress, a failing child, Ctrl-C, a coupler that never ends.
+  // The coupler ends by itself within a join or a window timeout of the last participant's leaving.
+  const auto linger = std::chrono::milliseconds(std::max(s.runtime.join_timeout_ms, s.runtime.window_timeout_ms) +
+                                                2 * s.runtime.heartbeat_ms);
+  const Watched w = watch(ps, o, out, started, linger);
+  if (w.interrupted || w.failed) {
     // The daemon first: it ends the session so that participants leave cleanly and keep their frames.
     ps[0].terminate();
     const auto t = Clock::now();
     while (!ps[0].poll() && since(t) < 1.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
     stop_all(ps, std::chrono::milliseconds(1500));
   }
+  const bool interrupted = w.interrupted;
+  const Process* failed = w.failed;
   remove_leftover_segments(session);
   if (interrupted) {
     std::cerr << "drench run: interrupted; every process stopped, frames so far are in " << (out / "frames").string()
               << "\n";
     return 130;
+  }
+  if (failed && !w.hung.empty()) {
+    std::cerr << "drench run: " << failed->label << " " << w.hung << "; stopped it; log " << failed->log.string()
+              << ":\n"
+              << failed->tail(8);
+    return 3;
   }
   if (failed) {
     std::cerr << "drench run: " << failed->label << " failed with exit code " << *failed->status << "; log "

@@ -36,13 +36,29 @@ if(DRENCH_SANITIZE)
   add_link_options(-fsanitize=address,undefined)
 endif()
 
-find_package(Eigen3 3.4 REQUIRED NO_MODULE)
+# For a solver that only joins sessions: libdrench (the adapter API and the transports) and nothing else, no
+# Eigen, CLI11, OpenMP, libpng, solvers, tools or tests; with DRENCH_WITH_DDS=OFF also without Cyclone DDS
+# (dds:// URIs are then refused, naming this option). The coupler and the tools need the full build.
+option(DRENCH_LIBRARY_ONLY "Build only libdrench, the adapter API" OFF)
+option(DRENCH_WITH_DDS "Build the dds:// transport (Cyclone DDS)" ON)
+if(NOT DRENCH_WITH_DDS AND NOT DRENCH_LIBRARY_ONLY)
+  message(FATAL_ERROR "DRENCH_WITH_DDS=OFF needs DRENCH_LIBRARY_ONLY=ON: drench-coupler and the tools speak dds://")
+endif()
+
 find_package(Boost 1.74 REQUIRED)
+if(DRENCH_WITH_DDS)
+  find_package(CycloneDDS REQUIRED)
+endif()
+if(DRENCH_LIBRARY_ONLY)
+  add_subdirectory(src/drench/transport)
+  add_subdirectory(adapters/api)
+  return()
+endif()
+find_package(Eigen3 3.4 REQUIRED NO_MODULE)
 find_package(nlohmann_json 3 REQUIRED)
 find_package(CLI11 REQUIRED)
 find_package(OpenMP REQUIRED)
 find_package(PNG REQUIRED)
-find_package(CycloneDDS REQUIRED)
 
 add_subdirectory(src/drench)
 add_subdirectory(src/solvers)

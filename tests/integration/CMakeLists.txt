@@ -44,6 +44,7 @@ target_compile_definitions(test_install PRIVATE
   DRENCH_CXX_COMPILER="${CMAKE_CXX_COMPILER}"
   DRENCH_PKG_CONFIG="${DRENCH_PKG_CONFIG_EXECUTABLE}"
   DRENCH_NM="${CMAKE_NM}"
+  DRENCH_OBJDUMP="${CMAKE_OBJDUMP}"
   DRENCH_LIBRARY="$<TARGET_FILE:drench_participant>")
 # cmake --install needs everything it installs built.
 add_dependencies(test_install drench drench-coupler drench-sph drench-cloth drench-mesh drench_participant)

@@ -59,7 +59,12 @@ class Installed : public ::testing::Test {
   // The dummies against the installed daemon on the installed example scene: the C++ fluid falls onto
   // the C plate and stops at the documented height, 100 windows, no leak.
   void run_dummies(const std::string& session, const fs::path& fluid, const fs::path& plate) {
-    const fs::path bin = prefix() / "bin", data = prefix() / "share/drench";
+    run_dummies_with(prefix(), session, fluid, plate);
+  }
+  // The same with the daemon and the scene of the installation `with`.
+  void run_dummies_with(const fs::path& with, const std::string& session, const fs::path& fluid,
+                        const fs::path& plate) {
+    const fs::path bin = with / "bin", data = with / "share/drench";
     const std::string uri = "shm://" + session + "_" + std::to_string(getpid());
     const fs::path summary = dir_ / (session + "_summary.json");
     const std::vector<std::string> env = {"CYCLONEDDS_URI=file://" +
@@ -232,6 +237,59 @@ TEST_F(Installed, installed_binaries_answer_version_and_find_their_data_after_th
   EXPECT_EQ(run("run_dds_without_config", {"/bin/sh", "-c", cmd}, 60s), 5) << log();
   EXPECT_NE(log().find((moved / "share/drench/cyclonedds-loopback.xml").string()), std::string::npos)
       << log();
+}
+
+// DRENCH_LIBRARY_ONLY=ON DRENCH_WITH_DDS=OFF: libdrench alone, for a solver that only joins over shared
+// memory. It configures without Eigen, CLI11, OpenMP or libpng, links no Cyclone DDS, serves the installed
+// dummies against a full installation's coupler to the documented result, and refuses dds:// naming the option.
+TEST_F(Installed, a_library_only_build_without_dds_serves_a_shm_solver) {
+  Watchdog dog(400s, "library-only build");
+  install();  // the full package: its coupler and its example scene
+  if (HasFatalFailure()) return;
+  const fs::path lib_build = dir_ / "lib-build", lib_prefix = dir_ / "lib-prefix";
+  ASSERT_EQ(run("lib_configure",
+                {DRENCH_CMAKE, "-S", DRENCH_SOURCE_DIR, "-B", lib_build.string(), "-G", DRENCH_CMAKE_GENERATOR,
+                 "-DCMAKE_MAKE_PROGRAM=" DRENCH_MAKE_PROGRAM, "-DCMAKE_C_COMPILER=" DRENCH_C_COMPILER,
+                 "-DCMAKE_CXX_COMPILER=" DRENCH_CXX_COMPILER, "-DCMAKE_BUILD_TYPE=Release",
+                 "-DDRENCH_LIBRARY_ONLY=ON", "-DDRENCH_WITH_DDS=OFF"},
+                120s),
+            0)
+      << log();
+  EXPECT_EQ(log().find("Eigen"), std::string::npos) << log();
+  ASSERT_EQ(run("lib_build", {DRENCH_CMAKE, "--build", lib_build.string(), "-j2"}, 300s), 0) << log();
+  ASSERT_EQ(run("lib_install", {DRENCH_CMAKE, "--install", lib_build.string(), "--prefix", lib_prefix.string()},
+                60s),
+            0)
+      << log();
+  EXPECT_FALSE(fs::exists(lib_prefix / "bin")) << "a library-only install has no binaries";
+  ASSERT_EQ(run("lib_needed", {DRENCH_OBJDUMP, "-p", (lib_prefix / "lib/libdrench.so").string()}, 20s), 0)
+      << log();
+  EXPECT_NE(log().find("NEEDED"), std::string::npos) << log();  // the check below can see a dependency
+  EXPECT_EQ(log().find("libddsc"), std::string::npos) << "links Cyclone DDS: " << log();
+  // The installed dummies, built against the library-only prefix.
+  const fs::path src = dir_ / "consumer", build = dir_ / "consumer-build";
+  fs::create_directories(src);
+  const fs::path examples = prefix() / "share/drench/examples";
+  std::ofstream(src / "CMakeLists.txt")
+      << "cmake_minimum_required(VERSION 3.16)\nproject(consumer LANGUAGES C CXX)\n"
+         "find_package(drench " DRENCH_VERSION_STRING " CONFIG REQUIRED)\n"
+      << "add_executable(dummy_c " << (examples / "solverdummy.c") << ")\n"
+      << "add_executable(dummy_cxx " << (examples / "solverdummy.cpp") << ")\n"
+      << "target_link_libraries(dummy_c PRIVATE drench::drench)\n"
+         "target_link_libraries(dummy_cxx PRIVATE drench::drench)\n"
+         "set_target_properties(dummy_cxx PROPERTIES CXX_STANDARD 17 CXX_STANDARD_REQUIRED ON)\n";
+  ASSERT_EQ(run("consumer_configure",
+                {DRENCH_CMAKE, "-S", src.string(), "-B", build.string(), "-G", DRENCH_CMAKE_GENERATOR,
+                 "-DCMAKE_MAKE_PROGRAM=" DRENCH_MAKE_PROGRAM, "-DCMAKE_C_COMPILER=" DRENCH_C_COMPILER,
+                 "-DCMAKE_CXX_COMPILER=" DRENCH_CXX_COMPILER, "-DCMAKE_PREFIX_PATH=" + lib_prefix.string()},
+                120s),
+            0)
+      << log();
+  ASSERT_EQ(run("consumer_build", {DRENCH_CMAKE, "--build", build.string(), "-j2"}, 240s), 0) << log();
+  run_dummies_with(prefix(), "libonly", build / "dummy_cxx", build / "dummy_c");
+  // dds:// is refused by this library, naming why.
+  EXPECT_NE(run("dds_refused", {(build / "dummy_c").string(), "plate", "dds://0/libonly"}, 20s), 0) << log();
+  EXPECT_NE(log().find("built without DDS (DRENCH_WITH_DDS=OFF)"), std::string::npos) << log();
 }
 
 // The API, as drench.h and participant.hpp declare it: the C functions, drench::version(), the members of

@@ -14,6 +14,7 @@
 #include <vector>
 
 #include "drench/io/frames.hpp"
+#include "test_files.hpp"
 
 namespace fs = std::filesystem;
 using drench::Tri;
@@ -21,32 +22,13 @@ using drench::Vec3;
 
 namespace {
 
-// A fresh directory per test, removed afterwards.
-class Frames : public ::testing::Test {
+class Frames : public drench::test::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ =
-        fs::temp_directory_path() / ("drench_test_frames_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  fs::path dir_;
+  Frames() : TempDirTest("frames") {}
 };
 
-std::string slurp(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
-
-void spit(const fs::path& file, const std::string& text) {
-  std::ofstream out(file, std::ios::binary);
-  out << text;
-}
+using drench::test::slurp;
+using drench::test::spit;
 
 bool same_bits(double a, double b) {
   return std::bit_cast<std::uint64_t>(a) == std::bit_cast<std::uint64_t>(b);

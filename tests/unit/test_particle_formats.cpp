@@ -11,34 +11,20 @@
 #include "drench/io/frame_pattern.hpp"
 #include "drench/io/frames.hpp"
 #include "drench/io/ply.hpp"
+#include "test_files.hpp"
 
 namespace fs = std::filesystem;
 using drench::Vec3;
 
 namespace {
 
-class ParticleFormats : public ::testing::Test {
+class ParticleFormats : public drench::test::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ = fs::temp_directory_path() /
-           ("drench_test_formats_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-  void spit(const fs::path& file, const std::string& text) const {
-    std::ofstream(file, std::ios::binary) << text;
-  }
-  fs::path dir_;
+  ParticleFormats() : TempDirTest("formats") {}
 };
 
-std::string slurp(const fs::path& file) {
-  std::ifstream in(file, std::ios::binary);
-  std::stringstream ss;
-  ss << in.rdbuf();
-  return ss.str();
-}
+using drench::test::slurp;
+using drench::test::spit;
 
 const std::vector<Vec3> kX = {Vec3(0.1, -0.0, 1.0 / 3.0), Vec3(1e-300, 2, -3), Vec3(4, 5, 6.25)};
 const std::vector<Vec3> kV = {Vec3(1, 0, 0), Vec3(0, -1.5, 0), Vec3(0, 0, 1e-9)};

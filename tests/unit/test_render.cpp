@@ -8,6 +8,7 @@
 
 #include "drench/io/frames.hpp"
 #include "drench/io/render.hpp"
+#include "test_files.hpp"
 
 namespace fs = std::filesystem;
 using drench::RenderMesh;
@@ -210,19 +211,9 @@ void expect_error_naming(const std::function<void()>& load, const std::string& n
   }
 }
 
-// A fresh directory per test, removed afterwards.
-class LoadFrame : public ::testing::Test {
+class LoadFrame : public drench::test::TempDirTest {
  protected:
-  void SetUp() override {
-    const auto* info = ::testing::UnitTest::GetInstance()->current_test_info();
-    dir_ =
-        fs::temp_directory_path() / ("drench_test_render_" + std::to_string(::getpid()) + "_" + info->name());
-    fs::remove_all(dir_);
-    fs::create_directories(dir_);
-  }
-  void TearDown() override { fs::remove_all(dir_); }
-
-  fs::path dir_;
+  LoadFrame() : TempDirTest("render") {}
 };
 
 const std::vector<Vec3> kSquare = {{0, 0, 0}, {1, 0, 0}, {1, 1, 0}, {0, 1, 0}};

@@ -29,6 +29,7 @@
 #include "drench/scene/mesh_source.hpp"
 #include "drench/scene/scene.hpp"
 #include "drench/surface/reconstruct.hpp"
+#include "progress.hpp"
 #include "process.hpp"
 
 namespace drench::cli {
@@ -54,21 +55,6 @@ void remove_leftover_segments(const std::string& session) {
     const std::string n = e.path().filename().string();
     if (n == "drench." + session || n.rfind("drench." + session + ".", 0) == 0) fs::remove(e.path(), ec);
   }
-}
-
-nlohmann::json read_json(const fs::path& f) {
-  std::ifstream in(f);
-  if (!in) return nullptr;
-  auto j = nlohmann::json::parse(in, nullptr, false);
-  return j.is_discarded() ? nlohmann::json() : j;
-}
-
-std::string format_seconds(double s) {
-  char buf[32];
-  if (!std::isfinite(s)) return "?";
-  if (s < 60) std::snprintf(buf, sizeof buf, "%.1f s", s);
-  else std::snprintf(buf, sizeof buf, "%dm%02ds", int(s) / 60, int(s) % 60);
-  return buf;
 }
 
 // A program as a shell finds it: a name without '/' on PATH, else the path itself; empty when it is not an

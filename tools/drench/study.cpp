@@ -23,6 +23,7 @@
 #include "drench/io/plot.hpp"
 #include "drench/io/png.hpp"
 #include "drench/scene/scene.hpp"
+#include "progress.hpp"
 #include "process.hpp"
 #include "study_errors.hpp"
 
@@ -205,13 +206,6 @@ std::vector<Setting> make_settings(const StudyOptions& o, const std::vector<Axis
   return all;
 }
 
-json read_json(const fs::path& f) {
-  std::ifstream in(f);
-  if (!in) return nullptr;
-  json j = json::parse(in, nullptr, false);
-  return j.is_discarded() ? json() : j;
-}
-
 json run_record(const StudyOptions& o, const Setting& s) {
   return {{"scene", fs::absolute(o.scene).string()},
           {"overrides", s.overrides},
@@ -223,16 +217,6 @@ bool done_before(const StudyOptions& o, const Setting& s) {
   const json sum = read_json(s.dir / "summary.json");
   return sum.is_object() && sum.contains("wall_seconds") &&
          read_json(s.dir / "study_settings.json") == run_record(o, s);
-}
-
-std::string format_seconds(double s) {
-  char buf[32];
-  if (!std::isfinite(s)) return "?";
-  if (s < 60)
-    std::snprintf(buf, sizeof buf, "%.1f s", s);
-  else
-    std::snprintf(buf, sizeof buf, "%dm%02ds", int(s) / 60, int(s) % 60);
-  return buf;
 }
 
 // Starts `drench run` for setting s, its output in out/logs/<name>.log.

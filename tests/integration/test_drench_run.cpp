@@ -50,6 +50,23 @@ TEST(DrenchRunBoth, a_small_scene_runs_on_shm_and_dds_with_identical_frames) {
     EXPECT_EQ(s["windows"], 30);
     EXPECT_EQ(s["cloth_triangles"], 200);
     EXPECT_GT(s["coupling"]["contacts"].get<long>(), 0) << t << ": the water never touched the cloth";
+    // Where the time went: each solver's own seconds as it reported them, the coupler's, and a rest that
+    // makes up the wall time with the slowest solver (the participants advance side by side).
+    const nlohmann::json& time = s["time"];
+    double slowest = 0;
+    for (const char* p : {"water", "cloth", "plate"}) {
+      const nlohmann::json& own = s["solvers"][p].contains("solver_seconds") ? s["solvers"][p]["solver_seconds"]
+                                                                            : nlohmann::json();
+      EXPECT_EQ(time["solvers_seconds"][p], own) << t << ": " << p;  // null for the plate: no solver
+      if (own.is_number()) slowest = std::max(slowest, own.get<double>());
+    }
+    EXPECT_TRUE(time["solvers_seconds"]["plate"].is_null()) << t;
+    EXPECT_GT(time["solvers_seconds"]["water"].get<double>(), 0) << t;
+    EXPECT_EQ(time["coupling_seconds"], s["coupling"]["seconds_total"]) << t;
+    EXPECT_GE(time["other_seconds"].get<double>(), 0) << t;
+    const double parts = slowest + time["coupling_seconds"].get<double>() + time["transport_seconds"].get<double>();
+    EXPECT_LT(parts, s["wall_seconds"].get<double>()) << t << ": one window after another";
+    EXPECT_NEAR(parts + time["other_seconds"].get<double>(), s["wall_seconds"].get<double>(), 1e-9) << t;
   }
   // Bitwise the same corrections over both transports, so bitwise the same frames.
   int compared = 0;

@@ -347,6 +347,207 @@ int check_scene(const RunOptions& o) {
   }
 }
 
+namespace {
+
+// The session's name (from the scene's, unique per launcher) and its URI on the chosen transport.
+struct Session {
+  std::string name, uri;
+};
+Session make_session(const scene::Scene& s, const std::string& transport) {
+  std::string name;
+  for (char c : s.name) name += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
+  name = name.substr(0, 32) + "-" + std::to_string(getpid());
+  return {name, transport == "dds" ? "dds://0/" + name : "shm://" + name};
+}
+
+// The output directory emptied of an earlier run's files, with its logs/ and frames/; false (and why on
+// stderr) when it cannot be made.
+bool prepare_output(const fs::path& out, bool quiet) {
+  std::error_code ec;
+  const long cleared = clear_earlier_run(out, ec);
+  fs::create_directories(out / "logs", ec);
+  fs::create_directories(out / "frames", ec);
+  if (ec) {
+    std::cerr << "drench run: cannot create the output directory " << out << ": " << ec.message() << "\n";
+    return false;
+  }
+  if (cleared > 0 && !quiet)
+    std::cerr << "drench run: removed " << cleared << " files of an earlier run from " << out.string() << "\n";
+  return true;
+}
+
+// What every child inherits: the loopback DDS configuration (unless the user set one), the OpenMP wait
+// policy, the scene's deadlines. False (and why on stderr) when the installation lacks the configuration.
+bool prepare_environment(const scene::Scene& s, const std::string& transport) {
+  if (transport == "dds" && !std::getenv("CYCLONEDDS_URI")) {
+    // DDS must never reach beyond loopback unless the user configured it so.
+    const fs::path config = loopback_dds_config();
+    std::error_code ec;
+    if (!fs::exists(config, ec)) {
+      std::cerr << "drench run: the loopback DDS configuration " << config
+                << " is missing (a broken installation?); set CYCLONEDDS_URI to a Cyclone DDS configuration\n";
+      return false;
+    }
+    setenv("CYCLONEDDS_URI", ("file://" + config.string()).c_str(), 1);
+  }
+  // Several OpenMP processes share the cores and take turns: threads that spin while they wait (libgomp's
+  // default) steal the cores from the process that works. Measured 30-50x slower solvers without this.
+  setenv("OMP_WAIT_POLICY", "passive", 0);
+  // The adapters' deadlines follow the scene's runtime block, as the daemon's do.
+  setenv("DRENCH_JOIN_TIMEOUT_MS", std::to_string(s.runtime.join_timeout_ms).c_str(), 1);
+  setenv("DRENCH_WINDOW_TIMEOUT_MS", std::to_string(s.runtime.window_timeout_ms).c_str(), 1);
+  setenv("DRENCH_HEARTBEAT_MS", std::to_string(s.runtime.heartbeat_ms).c_str(), 1);
+  return true;
+}
+
+std::vector<std::string> coupler_argv(const scene::Scene& s, const RunOptions& o, const Session& session,
+                                      const fs::path& out, const std::vector<std::string>& sets) {
+  std::vector<std::string> argv = {(own_bin_dir() / "drench-coupler").string(),
+                                   s.file.string(),
+                                   "--uri",
+                                   session.uri,
+                                   "--summary",
+                                   (out / "logs" / "coupler_summary.json").string(),
+                                   "--progress",
+                                   (out / "logs" / "progress.json").string(),
+                                   "--parent-pid",
+                                   std::to_string(getpid())};
+  if (!o.verify) argv.push_back("--no-verify");
+  argv.insert(argv.end(), sets.begin(), sets.end());
+  return argv;
+}
+
+// After Ctrl-C or a failed child: the daemon first (it ends the session so that participants leave cleanly
+// and keep their frames), then whoever is left. Returns the exit code and says why on stderr.
+int stop_after(const Watched& w, std::vector<Process>& ps, const fs::path& out) {
+  ps[0].terminate();
+  const auto t = Clock::now();
+  while (!ps[0].poll() && since(t) < 1.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  stop_all(ps, std::chrono::milliseconds(1500));
+  if (w.interrupted) {
+    std::cerr << "drench run: interrupted; every process stopped, frames so far are in " << (out / "frames").string()
+              << "\n";
+    return 130;
+  }
+  const Process& f = *w.failed;
+  if (!w.hung.empty()) {
+    std::cerr << "drench run: " << f.label << " " << w.hung << "; stopped it; log " << f.log.string() << ":\n"
+              << f.tail(8);
+    return 3;
+  }
+  std::cerr << "drench run: " << f.label << " failed with exit code " << *f.status << "; log " << f.log.string()
+            << ":\n"
+            << f.tail(8);
+  return *f.status == 2 ? 2 : 1;
+}
+
+// The fluid's books across processes: what the fluid solvers started with and emitted must be in their
+// particles now, behind their kill planes, or in the cloths' node masses (as the cloth solvers see them).
+void wetting_books(const scene::Scene& s, nlohmann::json& sum) {
+  double in = 0, now = 0;
+  bool complete = true;  // an external solver keeps its books to itself
+  for (const auto& p : s.participants) {
+    const nlohmann::json& j = sum["solvers"][p.name];
+    complete &= p.solver != "external";
+    if (p.solver == "sph" && j.contains("mass")) {
+      in += j["mass"].value("initial", 0.0) + j["mass"].value("emitted", 0.0);
+      now += j["mass"].value("final", 0.0) + j["mass"].value("killed", 0.0);
+    }
+    if (p.solver == "cloth") now += j.value("absorbed_mass", 0.0);
+  }
+  nlohmann::json& w = sum["wetting"];
+  w["mass_error"] = !complete ? nlohmann::json() : nlohmann::json(in > 0 ? std::abs(now - in) / in : 0.0);
+  w["fluid_mass_total"] = complete ? nlohmann::json(in) : nlohmann::json();
+}
+
+// Where the wall time went: each solver's own time (the participants advance side by side, so the slowest
+// one bounds a window), the coupling's, the transport's, the verifier's (beside the coupling, off its
+// path), and the rest: starting the processes, waiting for the slower participant, writing frames.
+nlohmann::json time_breakdown(const scene::Scene& s, const nlohmann::json& sum, double wall) {
+  nlohmann::json t, solvers = nlohmann::json::object();
+  double slowest = 0;
+  for (const auto& p : s.participants) {
+    const nlohmann::json& j = sum["solvers"][p.name];
+    const nlohmann::json v = j.contains("solver_seconds") ? j["solver_seconds"] : nlohmann::json();
+    solvers[p.name] = v;
+    if (v.is_number()) slowest = std::max(slowest, v.get<double>());
+  }
+  const double coupling = sum["coupling"].value("seconds_total", 0.0);
+  const double transport = sum.value("transport_us_per_window_median", 0.0) * 1e-6 * sum.value("windows", 0.0);
+  t["solvers_seconds"] = solvers;
+  t["coupling_seconds"] = coupling;
+  t["transport_seconds"] = transport;  // the median window's transport times the windows
+  t["verifier_seconds"] = sum.value("verifier_seconds_total", 0.0);
+  t["other_seconds"] = std::max(wall - slowest - coupling - transport, 0.0);
+  return t;
+}
+
+// Everything after a run that ended well: the coupler's part, the solvers', the ledger, the books, the
+// surfaces. Null when the coupler wrote no summary; throws what reconstruction throws.
+nlohmann::json assemble_summary(const scene::Scene& s, const RunOptions& o, const fs::path& out) {
+  nlohmann::json sum = read_json(out / "logs" / "coupler_summary.json");
+  if (!sum.is_object()) return nullptr;
+  sum.erase("exit_code");
+  sum["transport"] = o.transport;
+  sum["output"] = out.string();
+  for (const auto& p : s.participants) {
+    nlohmann::json j = read_json(out / "solvers" / (p.name + ".json"));
+    if (j.is_object()) j.erase("exit_code");
+    sum["solvers"][p.name] = j.is_object() ? j : nlohmann::json::object();
+  }
+  sum["energy"] = energy_summary(s, sum, out / "energy.csv");
+  if (s.wetting) wetting_books(s, sum);
+  if (s.surface) sum["surface"] = reconstruct_frames(s, out, o.quiet);
+  return sum;
+}
+
+void write_summary(const fs::path& out, const nlohmann::json& sum) {
+  {
+    std::ofstream f(out / "summary.json.tmp");
+    f << sum.dump(2) << "\n";
+  }
+  std::error_code ec;
+  fs::rename(out / "summary.json.tmp", out / "summary.json", ec);
+}
+
+// A figure for people: 4 significant digits, "–" for null (a figure with no value).
+std::string figure(const nlohmann::json& v) {
+  if (!v.is_number()) return v.is_null() ? "–" : v.dump();
+  char buf[32];
+  std::snprintf(buf, sizeof buf, "%.4g", v.get<double>());
+  return buf;
+}
+
+void print_summary(const scene::Scene& s, const RunOptions& o, const nlohmann::json& sum, const fs::path& out) {
+  const nlohmann::json& e = sum["energy"];
+  const nlohmann::json& t = sum["time"];
+  std::cout << "drench run: " << s.name << " done in " << format_seconds(sum["wall_seconds"].get<double>()) << "\n"
+            << "  leaks: " << sum["leaks"] << (o.verify ? "" : " (not verified: --no-verify)") << "\n"
+            << "  min distance / h: " << figure(sum["min_distance_over_thickness"]) << "\n"
+            << "  coupling ms per window: median " << figure(sum["coupling"]["ms_per_window_median"]) << ", p99 "
+            << figure(sum["coupling"]["ms_per_window_p99"]) << "\n"
+            << "  particles max: " << sum["particles_max"] << ", cloth triangles: " << sum["cloth_triangles"] << "\n"
+            << "  energy: speed / bound max " << figure(e["speed_bound_ratio_max"]) << " (p99 "
+            << figure(e["speed_bound_ratio_p99"]) << "), cloth stretch max " << figure(e["cloth_stretch_max"])
+            << ", excess " << figure(e["excess_max"]) << " J (" << figure(e["excess_relative_max"])
+            << " of what came in)\n";
+  if (e.contains("unreported"))
+    std::cout << "  energy ledger: none, " << e["unreported"].dump() << " reported no energy (external solvers)\n";
+  if (s.wetting)
+    std::cout << "  wetting: absorbed " << figure(sum["wetting"]["absorbed_mass"]) << " kg, saturation max "
+              << figure(sum["wetting"]["saturation_max"]) << ", mass error " << figure(sum["wetting"]["mass_error"])
+              << "\n";
+  std::cout << "  time (s):";
+  for (const auto& [name, v] : t["solvers_seconds"].items()) std::cout << " " << name << " " << figure(v) << ",";
+  std::cout << " coupling " << figure(t["coupling_seconds"]) << ", transport " << figure(t["transport_seconds"])
+            << ", other " << figure(t["other_seconds"]) << " (verifier " << figure(t["verifier_seconds"])
+            << " beside the coupling)\n"
+            << "  summary: " << (out / "summary.json").string() << "\n"
+            << "  frames:  " << (out / "frames").string() << " (open the .vtk.series files in ParaView)\n";
+}
+
+}  // namespace
+
 int run_scene(const RunOptions& o) {
   const auto started = Clock::now();
   // 1. The whole scene first: nothing starts on bad input.
@@ -360,173 +561,56 @@ int run_scene(const RunOptions& o) {
     return 2;
   }
   const fs::path out = o.out.empty() ? s.output_dir : fs::absolute(o.out);
-  std::error_code ec;
-  const long cleared = clear_earlier_run(out, ec);
-  fs::create_directories(out / "logs", ec);
-  fs::create_directories(out / "frames", ec);
-  if (ec) {
-    std::cerr << "drench run: cannot create the output directory " << out << ": " << ec.message() << "\n";
-    return 2;
-  }
-  if (cleared > 0 && !o.quiet)
-    std::cerr << "drench run: removed " << cleared << " files of an earlier run from " << out.string() << "\n";
-
-  std::string session;
-  for (char c : s.name) session += (std::isalnum(static_cast<unsigned char>(c)) || c == '-' || c == '_') ? c : '_';
-  session = session.substr(0, 32) + "-" + std::to_string(getpid());
-  const std::string uri = o.transport == "dds" ? "dds://0/" + session : "shm://" + session;
-  if (o.transport == "dds" && !std::getenv("CYCLONEDDS_URI")) {
-    // DDS must never reach beyond loopback unless the user configured it so.
-    const fs::path config = loopback_dds_config();
-    if (!fs::exists(config, ec)) {
-      std::cerr
-          << "drench run: the loopback DDS configuration " << config
-          << " is missing (a broken installation?); set CYCLONEDDS_URI to a Cyclone DDS configuration\n";
-      return 5;
-    }
-    setenv("CYCLONEDDS_URI", ("file://" + config.string()).c_str(), 1);
-  }
-  // Several OpenMP processes share the cores and take turns: threads that spin while they wait (libgomp's
-  // default) steal the cores from the process that works. Measured 30-50x slower solvers without this.
-  setenv("OMP_WAIT_POLICY", "passive", 0);
-  // The adapters' deadlines follow the scene's runtime block, as the daemon's do.
-  setenv("DRENCH_JOIN_TIMEOUT_MS", std::to_string(s.runtime.join_timeout_ms).c_str(), 1);
-  setenv("DRENCH_WINDOW_TIMEOUT_MS", std::to_string(s.runtime.window_timeout_ms).c_str(), 1);
-  setenv("DRENCH_HEARTBEAT_MS", std::to_string(s.runtime.heartbeat_ms).c_str(), 1);
+  if (!prepare_output(out, o.quiet)) return 2;
+  const Session session = make_session(s, o.transport);
+  if (!prepare_environment(s, o.transport)) return 5;
 
   // 2. The daemon, then one adapter per participant.
-  const fs::path bin = own_bin_dir();
   std::vector<std::string> sets;
   for (const auto& k : o.overrides) sets.insert(sets.end(), {"--set", k});
   std::vector<Process> ps;
   ps.push_back({"drench-coupler", out / "logs" / "coupler.log", -1, std::nullopt});
-  std::vector<std::string> daemon = {(bin / "drench-coupler").string(),
-                                     s.file.string(),
-                                     "--uri",
-                                     uri,
-                                     "--summary",
-                                     (out / "logs" / "coupler_summary.json").string(),
-                                     "--progress",
-                                     (out / "logs" / "progress.json").string(),
-                                     "--parent-pid",
-                                     std::to_string(getpid())};
-  if (!o.verify) daemon.push_back("--no-verify");
-  daemon.insert(daemon.end(), sets.begin(), sets.end());
   std::signal(SIGINT, on_interrupt);
   std::signal(SIGTERM, on_interrupt);
   try {
-    ps[0].start(daemon);
-    start_participants(s, commands, uri, out, sets, ps);
+    ps[0].start(coupler_argv(s, o, session, out, sets));
+    start_participants(s, commands, session.uri, out, sets, ps);
   } catch (const std::exception& e) {
     std::cerr << "drench run: " << e.what() << "\n";
     stop_all(ps, std::chrono::milliseconds(2000));
-    remove_leftover_segments(session);
+    remove_leftover_segments(session.name);
     return 5;
   }
   if (!o.quiet)
     std::cerr << "drench run: " << s.name << " on " << o.transport << ", " << s.time.windows() << " windows, "
               << s.participants.size() << " participants; output in " << out.string() << "\n";
 
-  // 3. Watch: progress, a failing child, Ctrl-C, a coupler that never ends.
-  // The coupler ends by itself within a join or a window timeout of the last participant's leaving.
+  // 3. Watch: progress, a failing child, Ctrl-C, a coupler that never ends. The coupler ends by itself
+  // within a join or a window timeout of the last participant's leaving.
   const auto linger = std::chrono::milliseconds(std::max(s.runtime.join_timeout_ms, s.runtime.window_timeout_ms) +
                                                 2 * s.runtime.heartbeat_ms);
   const Watched w = watch(ps, o, out, started, linger);
-  if (w.interrupted || w.failed) {
-    // The daemon first: it ends the session so that participants leave cleanly and keep their frames.
-    ps[0].terminate();
-    const auto t = Clock::now();
-    while (!ps[0].poll() && since(t) < 1.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-    stop_all(ps, std::chrono::milliseconds(1500));
-  }
-  const bool interrupted = w.interrupted;
-  const Process* failed = w.failed;
-  remove_leftover_segments(session);
-  if (interrupted) {
-    std::cerr << "drench run: interrupted; every process stopped, frames so far are in " << (out / "frames").string()
-              << "\n";
-    return 130;
-  }
-  if (failed && !w.hung.empty()) {
-    std::cerr << "drench run: " << failed->label << " " << w.hung << "; stopped it; log " << failed->log.string()
-              << ":\n"
-              << failed->tail(8);
-    return 3;
-  }
-  if (failed) {
-    std::cerr << "drench run: " << failed->label << " failed with exit code " << *failed->status << "; log "
-              << failed->log.string() << ":\n"
-              << failed->tail(8);
-    return *failed->status == 2 ? 2 : 1;
-  }
+  const int stopped = w.interrupted || w.failed ? stop_after(w, ps, out) : 0;
+  remove_leftover_segments(session.name);
+  if (stopped != 0) return stopped;
 
-  // 4. The summary: the coupler's part, the solvers', the launcher's own.
-  nlohmann::json sum = read_json(out / "logs" / "coupler_summary.json");
-  if (!sum.is_object()) {
-    std::cerr << "drench run: drench-coupler wrote no summary (" << (out / "logs" / "coupler_summary.json").string()
-              << ")\n";
-    return 1;
-  }
-  sum.erase("exit_code");
-  sum["transport"] = o.transport;
-  sum["output"] = out.string();
-  for (const auto& p : s.participants) {
-    nlohmann::json j = read_json(out / "solvers" / (p.name + ".json"));
-    if (j.is_object()) j.erase("exit_code");
-    sum["solvers"][p.name] = j.is_object() ? j : nlohmann::json::object();
-  }
-  sum["energy"] = energy_summary(s, sum, out / "energy.csv");
-  if (s.wetting) {
-    // The fluid's books across processes: what the fluid solvers started with and emitted must be in their
-    // particles now, behind their kill planes, or in the cloths' node masses (as the cloth solvers see them).
-    double in = 0, now = 0;
-    bool complete = true;  // an external solver keeps its books to itself
-    for (const auto& p : s.participants) {
-      const nlohmann::json& j = sum["solvers"][p.name];
-      complete &= p.solver != "external";
-      if (p.solver == "sph" && j.contains("mass")) {
-        in += j["mass"].value("initial", 0.0) + j["mass"].value("emitted", 0.0);
-        now += j["mass"].value("final", 0.0) + j["mass"].value("killed", 0.0);
-      }
-      if (p.solver == "cloth") now += j.value("absorbed_mass", 0.0);
-    }
-    nlohmann::json& w = sum["wetting"];
-    w["mass_error"] = !complete ? nlohmann::json() : nlohmann::json(in > 0 ? std::abs(now - in) / in : 0.0);
-    w["fluid_mass_total"] = complete ? nlohmann::json(in) : nlohmann::json();
-  }
+  // 4. The summary.
+  nlohmann::json sum;
   try {
-    if (s.surface) sum["surface"] = reconstruct_frames(s, out, o.quiet);
+    sum = assemble_summary(s, o, out);
   } catch (const std::exception& e) {
     std::cerr << "drench run: surface reconstruction failed: " << e.what() << "\n";
     return g_interrupted ? 130 : 1;
   }
+  if (sum.is_null()) {
+    std::cerr << "drench run: drench-coupler wrote no summary (" << (out / "logs" / "coupler_summary.json").string()
+              << ")\n";
+    return 1;
+  }
   sum["wall_seconds"] = since(started);
-  {
-    std::ofstream f(out / "summary.json.tmp");
-    f << sum.dump(2) << "\n";
-  }
-  fs::rename(out / "summary.json.tmp", out / "summary.json", ec);
-  if (!o.quiet) {
-    std::cout << "drench run: " << s.name << " done in " << format_seconds(sum["wall_seconds"].get<double>()) << "\n"
-              << "  leaks: " << sum["leaks"] << (o.verify ? "" : " (not verified: --no-verify)") << "\n"
-              << "  min distance / h: " << sum["min_distance_over_thickness"] << "\n"
-              << "  coupling ms per window: median " << sum["coupling"]["ms_per_window_median"] << ", p99 "
-              << sum["coupling"]["ms_per_window_p99"] << "\n"
-              << "  particles max: " << sum["particles_max"] << ", cloth triangles: " << sum["cloth_triangles"] << "\n"
-              << "  energy: speed / bound max " << sum["energy"]["speed_bound_ratio_max"] << " (p99 "
-              << sum["energy"]["speed_bound_ratio_p99"] << "), cloth stretch max " << sum["energy"]["cloth_stretch_max"]
-              << ", excess " << sum["energy"]["excess_max"] << " J (" << sum["energy"]["excess_relative_max"]
-              << " of what came in)\n";
-    if (sum["energy"].contains("unreported"))
-      std::cout << "  energy ledger: none, " << sum["energy"]["unreported"].dump()
-                << " reported no energy (external solvers)\n";
-    if (s.wetting)
-      std::cout << "  wetting: absorbed " << sum["wetting"]["absorbed_mass"] << " kg, saturation max "
-                << sum["wetting"]["saturation_max"] << ", mass error " << sum["wetting"]["mass_error"] << "\n";
-    std::cout
-              << "  summary: " << (out / "summary.json").string() << "\n"
-              << "  frames:  " << (out / "frames").string() << " (open the .vtk.series files in ParaView)\n";
-  }
+  sum["time"] = time_breakdown(s, sum, sum["wall_seconds"].get<double>());
+  write_summary(out, sum);
+  if (!o.quiet) print_summary(s, o, sum, out);
   return 0;
 }
 

@@ -2,6 +2,7 @@
 
 #include <drench/drench.h>
 #include <drench/participant.hpp>
+#include <cstdlib>
 #include <fstream>
 #include <iostream>
 
@@ -39,6 +40,13 @@ int run_adapter(int argc, char** argv, const std::string& solver, const std::fun
     std::cerr << who << ": " << e.what() << "\n";
     return 2;
   }
+  // Deadlines: the scene's runtime block, as the daemon's, unless the environment says otherwise (drench run
+  // sets the same values; a user who starts an adapter by hand gets the scene's without setting any).
+  const scene::RuntimeSpec& rt = ctx.scene.runtime;
+  for (const auto& [name, ms] : {std::pair{"DRENCH_JOIN_TIMEOUT_MS", rt.join_timeout_ms},
+                                 std::pair{"DRENCH_WINDOW_TIMEOUT_MS", rt.window_timeout_ms},
+                                 std::pair{"DRENCH_HEARTBEAT_MS", rt.heartbeat_ms}})
+    setenv(name, std::to_string(ms).c_str(), 0);
   ctx.uri = uri;
   if (ctx.uri.empty()) {
     const char* env = std::getenv("DRENCH_TRANSPORT");

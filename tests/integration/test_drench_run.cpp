@@ -412,6 +412,31 @@ TEST(DrenchRunFaultInput, every_process_refuses_the_same_scenes_and_set_paths_na
       << mesh.log();
 }
 
+// A reference adapter started by hand (no drench run, no DRENCH_*_MS in its environment) takes its deadlines
+// from the scene's runtime block, as the daemon does; the environment still overrides them.
+TEST(DrenchRunRuntime, an_adapter_started_by_hand_waits_for_the_scenes_join_timeout) {
+  Watchdog dog(40s, "adapter join timeout");
+  RunDir d("join_timeout");
+  nlohmann::json j = small_scene();
+  j["runtime"]["join_timeout_ms"] = 300;
+  const fs::path scene = d.scene(j);
+  auto join = [&](const std::string& tag, std::vector<std::string> env) {
+    const std::string uri = "shm://drench-join-" + tag + "-" + std::to_string(getpid());
+    const auto t = std::chrono::steady_clock::now();
+    Child mesh({kBin + "/drench-mesh", scene.string(), "--participant", "plate", "--uri", uri},
+               d.dir / (tag + ".log"), env);
+    const std::optional<int> rc = mesh.wait_for(30s);
+    const double took = std::chrono::duration<double>(std::chrono::steady_clock::now() - t).count();
+    EXPECT_TRUE(rc && *rc != 0) << tag << ": joined a session nobody serves: " << mesh.log();
+    return took;
+  };
+  const double scene_says = join("scene", {});
+  EXPECT_LT(scene_says, 5.0) << "the default join timeout is 20 s; the scene asks for 0.3 s";
+  const double env_says = join("env", {"DRENCH_JOIN_TIMEOUT_MS=2500"});
+  EXPECT_GT(env_says, 2.4) << "DRENCH_JOIN_TIMEOUT_MS overrides the scene";
+  EXPECT_LT(env_says, 10.0);
+}
+
 TEST_P(DrenchRun, a_child_killed_mid_run_stops_the_run_within_2s_leaving_nothing_behind) {
   Watchdog dog(90s, "drench run kill");
   RunDir d("kill_" + GetParam());

@@ -11,6 +11,7 @@
 #include <stop_token>
 #include <thread>
 
+#include "drench/coupling/boundary_particles.hpp"
 #include "drench/coupling/coupler.hpp"
 #include "drench/coupling/leak_verifier.hpp"
 #include "drench/coupling/run_stats.hpp"
@@ -138,6 +139,11 @@ class WindowLoop {
     }
     if (s.wetting) wetting_.emplace(s, roles);
     implicit_.emplace(s.scheme, repeats);
+    if (s.method == scene::CouplingMethod::boundary_particles) {
+      boundary_.emplace(s.boundary.spacing);
+      sampling_ = s.boundary.sampling;
+      reactions_.resize(n_);
+    }
     zero_w_.resize(n_);
   }
 
@@ -171,6 +177,9 @@ class WindowLoop {
   std::string couple(long k, double& seconds) {
     seconds = 0;
     couple_once(seconds);
+    if (boundary_ && boundary_->size() > tr::kMaxBoundarySamples)
+      return "coupling.boundary_spacing: the meshes give " + std::to_string(boundary_->size()) +
+             " boundary samples, more than the " + std::to_string(tr::kMaxBoundarySamples) + " a window carries";
     if (!implicit_->active()) return {};
     while (!implicit_->next(result_)) {
       for (size_t i = 0; i < n_; ++i) {
@@ -220,8 +229,11 @@ class WindowLoop {
       }
     }
     if (wetting_) wetting_->run(bodies_, result_, dt_, wire_);  // appends the mass records
+    if (boundary_ && sampling_) boundary_->samples_at_end(bodies_, result_, dt_, samples_);
+    sent_samples_ = samples_.size() / tr::kBoundaryValues;
     const auto t = Clock::now();
-    for (size_t i = 0; i < n_; ++i) link_.scatter(i, wire_[i]);
+    for (size_t i = 0; i < n_; ++i)
+      link_.scatter(i, wire_[i], 0, members_[i].declaration.role == tr::Role::fluid ? samples_ : std::span<const double>{});
     busy_ += seconds_since(t);
     return 1e6 * busy_;
   }
@@ -232,6 +244,7 @@ class WindowLoop {
   size_t particles_max() const { return particles_max_; }
   const std::optional<WettingStage>& wetting() const { return wetting_; }
   const ImplicitIteration& implicit() const { return *implicit_; }
+  nlohmann::json boundary_summary() const { return boundary_ ? boundary_->summary() : nlohmann::json(nullptr); }
 
  private:
   // Checks member i's state of window k and points bodies_[i] at it; kinematic: coupled with inverse mass 0
@@ -240,6 +253,7 @@ class WindowLoop {
     if (std::string why = tr::check_state(names_[i], members_[i].declaration, v, static_cast<uint64_t>(k));
         !why.empty())
       return why;
+    if (std::string why = take_reactions(i, v.reactions); !why.empty()) return why;
     const size_t points = v.inv_mass.size();
     bodies_[i].x0 = {reinterpret_cast<const Vec3*>(v.x0.data()), points};
     bodies_[i].x1 = {reinterpret_cast<const Vec3*>(v.x1.data()), points};
@@ -254,10 +268,21 @@ class WindowLoop {
     return {};
   }
 
+  // The boundary-particle baseline: a fluid answers the samples it was sent with one impulse each.
+  std::string take_reactions(size_t i, std::span<const double> r) {
+    if (!boundary_ || members_[i].declaration.role != tr::Role::fluid) return {};
+    if (r.size() != 3 * sent_samples_)
+      return "participant '" + names_[i] + "': field 'reactions' has " + std::to_string(r.size() / 3) +
+             " samples, the coupler sent " + std::to_string(sent_samples_) +
+             " (coupling.method 'boundary_particles' needs a fluid that reports them)";
+    reactions_[i] = r;
+    return {};
+  }
+
   void couple_once(double& seconds) {
     if (dump_) dump_window(dump_, bodies_, dt_);
     const auto t = Clock::now();
-    result_ = coupler_->couple(bodies_, dt_);
+    result_ = boundary_ ? boundary_->couple(bodies_, reactions_, dt_) : coupler_->couple(bodies_, dt_);
     seconds += seconds_since(t);
   }
 
@@ -269,6 +294,11 @@ class WindowLoop {
   std::optional<Coupler> coupler_;
   std::optional<WettingStage> wetting_;
   std::optional<ImplicitIteration> implicit_;
+  std::optional<BoundaryParticleCoupling> boundary_;  // coupling.method boundary_particles
+  bool sampling_ = true;
+  std::vector<std::span<const double>> reactions_;  // per body: a fluid's reactions of this window
+  std::vector<double> samples_;                     // the samples sent with the last corrections
+  size_t sent_samples_ = 0;
   std::vector<std::vector<double>> zero_w_;  // inverse masses 0 for the bodies that repeat
   std::vector<BodyView> bodies_;
   std::vector<Snapshot> snap_;
@@ -423,6 +453,8 @@ int run(const Options& o) {
     j["cloth_triangles"] = cloth_triangles;
     if (loop && loop->wetting()) j["wetting"] = loop->wetting()->summary();
     if (loop) j["coupling"]["implicit"] = loop->implicit().summary();
+    j["coupling"]["method"] = s.method == scene::CouplingMethod::boundary_particles ? "boundary_particles" : "impulse";
+    if (loop && s.method == scene::CouplingMethod::boundary_particles) j["boundary_particles"] = loop->boundary_summary();
     add_run_figures(o, stats, transport_us, verify_seconds, code, failure, j);
     write_json_atomically(o.summary, j);
   }

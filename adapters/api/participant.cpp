@@ -43,6 +43,7 @@ struct Participant::Impl {
   tr::StateBuffers buffers;
   std::vector<MassChange> mass_changes;
   std::vector<Emission> emitted;
+  std::vector<double> boundary;  // the last advance's boundary samples (6 per sample)
   uint32_t repeat = 0;  // the repeat the last corrections asked for
   std::span<const CorrectionRecord> last;  // the last advance's records
 
@@ -139,6 +140,8 @@ span<const CorrectionRecord> Participant::advance() {
     return m.link->corrections();
   });
   m.repeat = m.link->repeat();
+  const std::span<const double> b = m.link->boundary();
+  m.boundary.assign(b.begin(), b.end());  // the link's copy goes with the next window
   static_assert(sizeof(CorrectionRecord) == sizeof(tr::WireCorrection));
   static_assert(offsetof(CorrectionRecord, kind) == offsetof(tr::WireCorrection, kind));
   static_assert(offsetof(CorrectionRecord, value) == offsetof(tr::WireCorrection, v));
@@ -222,6 +225,18 @@ bool Participant::window_complete() const { return impl_->repeat == 0; }
 span<const CorrectionRecord> Participant::last_corrections() const { return impl_->last; }
 span<const MassChange> Participant::mass_changes() const { return impl_->mass_changes; }
 span<const Emission> Participant::emitted() const { return impl_->emitted; }
+span<const double> Participant::boundary_samples() const { return impl_->boundary; }
+
+span<double> Participant::reactions(size_t m) {
+  Impl& w = *impl_;
+  if (!w.has_state) throw Error("participant '" + w.name + "': reactions() before state() in window " + std::to_string(w.window.index), {});
+  if (6 * m != w.boundary.size())
+    throw Error("participant '" + w.name + "': reactions(" + std::to_string(m) + "): the last corrections brought " +
+                    std::to_string(w.boundary.size() / 6) + " boundary samples",
+                {});
+  const std::span<double> r = w.guarded([&] { return w.link->reactions(m); });
+  return {r.data(), r.size()};
+}
 
 const char* version() { return DRENCH_VERSION_STRING; }
 

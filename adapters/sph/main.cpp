@@ -1,5 +1,7 @@
 // drench-sph: the reference PCISPH solver as a participant. Per window: emission and removal, x0, the
-// solver's sub-steps to the candidate x1, then the coupler's corrections applied in place.
+// solver's sub-steps to the candidate x1, then the coupler's corrections applied in place. With
+// coupling.method boundary_particles the meshes' boundary samples of the last corrections are the solver's
+// moving boundary for the window, and the impulses it put on them go back with the state.
 #include <drench/participant.hpp>
 
 #include <cmath>
@@ -77,6 +79,37 @@ int main(int argc, char** argv) {
     p.declare(drench::Role::fluid, sph.size(), inv_mass);
     if (ctx.frames) write_frame(0, 0.0);
     sample(fluid_energy(), mass_initial);
+    // The boundary-particle baseline: the samples of the last corrections (#m x 6) and what the fluid put on
+    // them over the run (N s), for the momentum books (summary "boundary_particles").
+    const bool baseline = ctx.scene.method == drench::scene::CouplingMethod::boundary_particles;
+    std::vector<Eigen::Vector3d> bx, bv;
+    Eigen::Vector3d boundary_impulse = Eigen::Vector3d::Zero();
+    auto momentum = [&] {
+      Eigen::Vector3d P = Eigen::Vector3d::Zero();
+      for (size_t i = 0; i < sph.size(); ++i) P += sph.masses()[i] * sph.velocities()[i];
+      return P;
+    };
+    const Eigen::Vector3d momentum_initial = momentum();
+    size_t samples_max = 0;
+    auto take_boundary = [&] {
+      const auto b = p.boundary_samples();
+      const size_t m = b.size() / 6;
+      bx.resize(m), bv.resize(m);
+      for (size_t k = 0; k < m; ++k) {
+        bx[k] = {b[6 * k], b[6 * k + 1], b[6 * k + 2]};
+        bv[k] = {b[6 * k + 3], b[6 * k + 4], b[6 * k + 5]};
+      }
+      samples_max = std::max(samples_max, m);
+      sph.set_external_boundary(bx, bv);
+    };
+    auto report_reactions = [&] {
+      const auto J = sph.external_boundary_impulses();
+      drench::span<double> r = p.reactions(J.size());
+      for (size_t k = 0; k < J.size(); ++k) {
+        for (int a = 0; a < 3; ++a) r[3 * k + a] = J[k][a];
+        boundary_impulse += J[k];
+      }
+    };
     long substeps = 0, iterations = 0, divergence_iterations = 0, not_converged = 0, windows = 0;
     size_t particles_max = 0;
     double density_error_max = 0, density_error_sum = 0, solver_seconds = 0;
@@ -97,8 +130,11 @@ int main(int argc, char** argv) {
       const size_t n = sph.size();
       drench::State s = p.state(n);
       for (size_t i = 0; i < n; ++i) s.inv_mass[i] = 1.0 / sph.masses()[i];
-      const drench::sph::WindowReport r = drench::adapter::coupled_window(
-          p, s, sph.positions(), sph.velocities(), solver_seconds, [&] { return sph.advance(w->dt); });
+      if (baseline) take_boundary();
+      const drench::sph::WindowReport r = drench::adapter::publish_window(
+          s, sph.positions(), solver_seconds, [&] { return sph.advance(w->dt); });
+      if (baseline) report_reactions();
+      p.advance({sph.positions().data()->data(), 3 * n}, {sph.velocities().data()->data(), 3 * n});
       // Wetting: particles that gave mass to the cloth get their new mass; fully absorbed ones go; drips come.
       absorbed.clear();
       for (const drench::MassChange& c : p.mass_changes()) {
@@ -142,6 +178,12 @@ int main(int argc, char** argv) {
     ctx.summary["mass"] = {{"initial", mass_initial}, {"emitted", mass_emitted}, {"killed", mass_killed},
                            {"absorbed", mass_absorbed}, {"final", total_mass()}};
     ctx.summary["energy"] = ledger.to_json();
+    if (baseline)
+      ctx.summary["boundary_particles"] = {
+          {"samples_max", samples_max},
+          {"impulse", {boundary_impulse.x(), boundary_impulse.y(), boundary_impulse.z()}},
+          {"momentum_initial", {momentum_initial.x(), momentum_initial.y(), momentum_initial.z()}},
+          {"momentum_final", {momentum().x(), momentum().y(), momentum().z()}}};
     ctx.summary["speed_bound"] = speed_bound.json();
   });
 }

@@ -425,6 +425,13 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     k.tolerance = c.number("tolerance", k.tolerance, true);
     k.relaxation = c.number("relaxation", k.relaxation, true);
     if (k.relaxation > 1) c.fail("relaxation", "must be in (0, 1]");
+    const bool baseline = c.string("method", "impulse", {"impulse", "boundary_particles"}) == "boundary_particles";
+    s.method = baseline ? CouplingMethod::boundary_particles : CouplingMethod::impulse;
+    s.boundary.spacing = c.number("boundary_spacing", 0.0, true);
+    s.boundary.sampling = c.string("boundary_sampling", "surface", {"surface", "off"}) == "surface";
+    if (baseline && k.implicit)
+      c.fail(c.key("method"), "'boundary_particles' runs with coupling.scheme 'explicit' only (the fluid's solve holds "
+                       "the boundary; there is nothing for implicit windows to iterate)");
   }
   if (!r.has("participants")) r.fail("participants", "is required");
   const json& ps = r.at("participants");
@@ -455,6 +462,15 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     w.capacity = c.number("capacity", w.capacity, true);
     w.drip = c.boolean("drip", w.drip);
     s.wetting = w;
+  }
+  if (s.method == CouplingMethod::boundary_particles) {
+    if (s.wetting) r.fail("coupling.method", "'boundary_particles' cannot run with 'wetting' (wetting needs the impulse method's contacts)");
+    if (s.boundary.spacing == 0) {  // the fluids' spacing: Akinci et al. sample boundaries no coarser
+      s.boundary.spacing = 0.005;
+      bool any = false;
+      for (const ParticipantSpec& p : s.participants)
+        if (p.solver == "sph") s.boundary.spacing = any ? std::min(s.boundary.spacing, p.spacing) : p.spacing, any = true;
+    }
   }
   if (r.has("runtime")) read_runtime(r, s.runtime);
   std::filesystem::path out = "out/" + s.name;

@@ -107,6 +107,15 @@ struct SchemeSpec {
   double relaxation = 0.05; // the factor of a repeat without enough history (Aitken's first)
 };
 
+// coupling.method: the impulse method of Huber et al. 2015 ("impulse", the default) or the boundary-particle
+// baseline ("boundary_particles", src/drench/coupling/boundary_particles.hpp): the meshes sampled with
+// boundary particles that the fluids count in their density and pressure (Akinci et al. 2012).
+enum class CouplingMethod { impulse, boundary_particles };
+struct BoundarySpec {
+  double spacing = 0;     // coupling.boundary_spacing (m): sample spacing; default the smallest sph spacing
+  bool sampling = true;   // coupling.boundary_sampling "surface" | "off" (off: no samples, a positive control)
+};
+
 struct Scene {
   std::filesystem::path file;  // where it was read from
   std::string name;
@@ -114,6 +123,8 @@ struct Scene {
   TimeSpec time;
   CouplingParams coupling;
   SchemeSpec scheme;
+  CouplingMethod method = CouplingMethod::impulse;
+  BoundarySpec boundary;
   std::vector<ParticipantSpec> participants;
   std::optional<SurfaceSpec> surface;
   std::optional<WettingSpec> wetting;

@@ -392,7 +392,17 @@ class DdsParticipantLink final : public ParticipantLink {
     x0_.resize(3 * n);
     x1_.resize(3 * n);
     w_.resize(n);
+    reactions_.clear();
     return {x0_, x1_, w_};
+  }
+
+  std::span<double> reactions(uint64_t m) override {
+    require_joined("reactions");
+    if (m > kMaxBoundarySamples)
+      throw TransportError(Kind::bad_input, "", "participant '" + name_ + "': reactions(" + std::to_string(m) +
+                                                    "): more than " + std::to_string(kMaxBoundarySamples));
+    reactions_.resize(3 * m);
+    return reactions_;
   }
 
   void publish() override {
@@ -411,6 +421,7 @@ class DdsParticipantLink final : public ParticipantLink {
     s.x0 = seq(x0_);
     s.x1 = seq(x1_);
     s.inv_mass = seq(w_);
+    s.reactions = seq(reactions_);
     check_rc(dds_write(state_wr_, &s), name_ + ": write state");
     published_ = true;
   }
@@ -450,6 +461,11 @@ class DdsParticipantLink final : public ParticipantLink {
   }
 
   uint32_t repeat() const override { return repeat_; }
+
+  std::span<const double> boundary() const override {
+    if (!corrections_) return {};
+    return {corrections_->boundary._buffer, corrections_->boundary._length};
+  }
 
   void leave(const std::string& error) override {
     if (!joined_ || left_) return;
@@ -494,7 +510,7 @@ class DdsParticipantLink final : public ParticipantLink {
   std::optional<PendingWindow> pending_;
   WindowInfo window_;
   bool have_window_ = false, published_ = false, joined_ = false, left_ = false, done_ = false;
-  std::vector<double> x0_, x1_, w_;
+  std::vector<double> x0_, x1_, w_, reactions_;
   Loan<drench_wire_Corrections> corrections_;
 };
 
@@ -602,7 +618,8 @@ class DdsCouplerLink final : public CouplerLink {
           return {s->window,
                   {s->x0._buffer, s->x0._length},
                   {s->x1._buffer, s->x1._length},
-                  {s->inv_mass._buffer, s->inv_mass._length}};
+                  {s->inv_mass._buffer, s->inv_mass._length},
+                  {s->reactions._buffer, s->reactions._length}};
         m.state->reset();  // a stale window's
       }
       if (gone) throw TransportError(Kind::peer_died, name, "participant '" + name + "' died (its DDS liveliness lapsed)");
@@ -612,8 +629,12 @@ class DdsCouplerLink final : public CouplerLink {
     }
   }
 
-  void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat) override {
+  void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat,
+               std::span<const double> boundary) override {
     auto& m = member(i);
+    if (boundary.size() > kBoundaryValues * kMaxBoundarySamples || boundary.size() % kBoundaryValues != 0)
+      throw TransportError(Kind::bad_input, "", "drench-coupler: " + std::to_string(boundary.size()) +
+                                                    " boundary values for " + m.member.declaration.name);
     m.state->reset();
     drench_wire_Corrections s{};
     s.window = window_.index;
@@ -622,6 +643,8 @@ class DdsCouplerLink final : public CouplerLink {
     m.iteration = repeat;
     s.points = {static_cast<uint32_t>(c.size()), static_cast<uint32_t>(c.size()),
                 reinterpret_cast<drench_wire_Correction*>(const_cast<WireCorrection*>(c.data())), false};
+    s.boundary = {static_cast<uint32_t>(boundary.size()), static_cast<uint32_t>(boundary.size()),
+                  const_cast<double*>(boundary.data()), false};
     check_rc(dds_write(m.corrections_wr, &s), "write corrections for " + m.member.declaration.name);
   }
 

@@ -20,10 +20,17 @@ class ParticipantLink {
   // Buffers for n points of the current window (zero-copy where the transport allows). They stay valid,
   // and keep what was written, until the next call of state() or next_window().
   virtual StateBuffers state(uint64_t n) = 0;
+  // A fluid's reactions for the current window (coupling.method boundary_particles): 3m doubles, m the boundary
+  // samples of the last corrections, written by the caller, published with the state. Call after state();
+  // valid until the next state() or next_window(). Without a call the state carries none.
+  virtual std::span<double> reactions(uint64_t m) = 0;
   // Hands the state written into state()'s buffers to the daemon for the current window.
   virtual void publish() = 0;
   // Blocks until the daemon's corrections for the published window arrive. Valid until next_window().
   virtual std::span<const WireCorrection> corrections() = 0;
+  // After corrections(): the boundary samples the daemon sent with them (kBoundaryValues doubles each; empty
+  // unless coupling.method is boundary_particles and this is a fluid). Valid until next_window().
+  virtual std::span<const double> boundary() const = 0;
   // After corrections(): 0 when the window is done; k > 0 when the daemon asks for the window's k-th repeat
   // (only of a participant that declared `repeats`): state(), publish() and corrections() again, for the
   // same window, without next_window().
@@ -52,8 +59,10 @@ class CouplerLink {
   // scatter(i, ...).
   virtual StateView gather(size_t i) = 0;
   // Sends member i its corrections for the current window; repeat > 0 asks it (it declared `repeats`) to
-  // redo the window as its repeat number `repeat` and publish again.
-  virtual void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat = 0) = 0;
+  // redo the window as its repeat number `repeat` and publish again. `boundary`: the boundary samples for a
+  // fluid's next window (kBoundaryValues doubles each, at most kMaxBoundarySamples; only to a fluid).
+  virtual void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat = 0,
+                       std::span<const double> boundary = {}) = 0;
   // Ends the session: finished (error empty) or aborted with a message every participant prints.
   virtual void finish(const std::string& error = {}) = 0;
 };

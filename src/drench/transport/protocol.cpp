@@ -83,6 +83,12 @@ std::string check_state(const std::string& participant, const Declaration& d, co
   for (size_t i = 0; i < n; ++i)
     if (!std::isfinite(s.inv_mass[i]) || s.inv_mass[i] < 0)
       return who + "field 'inv_mass': point " + std::to_string(i) + " is negative or not finite";
+  if (!s.reactions.empty() && d.role != Role::fluid) return who + "field 'reactions': only a fluid sends them";
+  if (s.reactions.size() % 3 != 0 || s.reactions.size() > 3 * kMaxBoundarySamples)
+    return who + "field 'reactions' has " + std::to_string(s.reactions.size()) + " values, not 3 per boundary sample";
+  for (size_t i = 0; i < s.reactions.size(); ++i)
+    if (!std::isfinite(s.reactions[i]))
+      return who + "field 'reactions': sample " + std::to_string(i / 3) + " is not finite";
   return {};
 }
 

@@ -21,8 +21,10 @@
 
 namespace drench::transport {
 
-// 2: corrections carry a kind (mass changes); 3: repeats; 4: declarations carry the library version
-inline constexpr uint32_t kProtocolVersion = 4;
+// 2: corrections carry a kind (mass changes); 3: repeats; 4: declarations carry the library version;
+// 5: boundary samples to fluids with their corrections, and the fluids' reactions back with their state
+// (coupling.method boundary_particles)
+inline constexpr uint32_t kProtocolVersion = 5;
 
 // The drench version a participant's library is (DRENCH_VERSION_* of drench/version.h), packed as
 // major << 16 | minor << 8 | patch. The daemon accepts the same major.minor (0.x: a minor version may change
@@ -83,12 +85,21 @@ inline constexpr uint64_t kMaxEmitsPerWindow = 1024;
 // Records a window's list may hold for a participant whose arrays hold `capacity` points.
 constexpr uint64_t max_corrections(uint64_t capacity) { return kMaxCorrectionsPerPoint * capacity + 3 * kMaxEmitsPerWindow; }
 
+// The boundary-particle baseline (scene `coupling.method: boundary_particles`): with a fluid's corrections of
+// window k the daemon sends the M boundary samples of the meshes at the end of window k (= the start of
+// window k+1), kBoundaryValues doubles each (position m, velocity m/s); with its state of window k+1 the fluid
+// sends back, for each sample it was sent, the impulse (N s, 3 doubles) it put on the sample during the
+// window. Both are empty in scenes of the impulse method and for participants that are not fluids.
+inline constexpr uint64_t kBoundaryValues = 6;
+inline constexpr uint64_t kMaxBoundarySamples = uint64_t(1) << 17;
+
 // One participant's state for a window, as the daemon reads it. Positions are #N x 3 doubles, row major.
 struct StateView {
   uint64_t window = 0;
   std::span<const double> x0;        // 3N
   std::span<const double> x1;        // 3N
   std::span<const double> inv_mass;  // N
+  std::span<const double> reactions;  // 3M: a fluid's impulses on the M boundary samples it was sent (or empty)
 };
 
 // What a participant writes into (in place on shared memory): 3N, 3N and N doubles.

@@ -4,7 +4,10 @@
 //   drench.SESSION             control block, created by the daemon: header, window announcements,
 //                              the daemon's heartbeat and one slot per participant
 //   drench.SESSION.sN.gG       participant slot N's data (generation G): x0, x1, w, triangles written by
-//                              the participant, corrections written by the daemon
+//                              the participant, corrections written by the daemon; a fluid's (no
+//                              triangles) also the boundary samples written by the daemon with its
+//                              corrections and its reactions written with its state (kMaxBoundarySamples
+//                              each; pages never written take no memory)
 // Every field that two processes touch is a lock-free atomic (static_asserts below) with one writer; no
 // mutex exists, so a process that dies can never leave a lock held. Waits spin briefly, then sleep on a
 // futex in the shared page with a short timeout, checking the peer's pid and heartbeat between sleeps.
@@ -107,10 +110,12 @@ struct DataHeader {
   uint64_t bytes;   // size of the whole segment
   uint32_t library_version;  // Declaration::library_version
   uint32_t unused;
+  uint64_t boundary;   // with the corrections: boundary samples the daemon wrote (fluids only)
+  uint64_t reactions;  // with the state: boundary samples the participant wrote reactions for (fluids only)
 };
 
 struct DataLayout {
-  uint64_t x0, x1, w, tri, corr, bytes;
+  uint64_t x0, x1, w, tri, corr, bnd, react, bytes;
 };
 // Where a data segment's arrays lie for `capacity` points and `triangles` triangles; nullopt when the
 // sizes do not fit in 64 bits. Header values are untrusted: 24 * (capacity + 2^61) wraps to 24 * capacity.
@@ -129,7 +134,10 @@ std::optional<DataLayout> data_layout(uint64_t capacity, uint64_t triangles) {
   l.corr = after(after(l.tri, triangles, 12), 1, 31) / 32 * 32;
   const uint64_t records =
       after(3 * kMaxEmitsPerWindow, capacity, kMaxCorrectionsPerPoint);  // max_corrections()
-  l.bytes = after(l.corr, records, sizeof(WireCorrection));
+  l.bnd = after(l.corr, records, sizeof(WireCorrection));
+  const uint64_t samples = triangles == 0 ? kMaxBoundarySamples : 0;  // a fluid's segment only
+  l.react = after(l.bnd, samples, 8 * kBoundaryValues);
+  l.bytes = after(l.react, samples, 24);
   if (wraps) return std::nullopt;
   return l;
 }
@@ -487,6 +495,13 @@ CheckedHeader checked_header(const Segment& seg, uint64_t triangles, const std::
   if (h.corrections > max_corrections(h.capacity))
     bad("field 'corrections' is " + std::to_string(h.corrections) + ", more than the segment holds (" +
         std::to_string(max_corrections(h.capacity)) + ")");
+  const uint64_t samples = (l->bytes - l->react) / 24;
+  if (h.boundary > samples)
+    bad("field 'boundary' is " + std::to_string(h.boundary) + ", more than the segment holds (" +
+        std::to_string(samples) + ")");
+  if (h.reactions > samples)
+    bad("field 'reactions' is " + std::to_string(h.reactions) + ", more than the segment holds (" +
+        std::to_string(samples) + ")");
   c.layout = *l;
   return c;
 }
@@ -587,6 +602,7 @@ class ShmParticipant final : public ParticipantLink {
         limits_.cancel, last_check_);
     if (control_->window_seq.load(std::memory_order_acquire) >= want) {
       window_ = want;
+      boundary_ = {};
       return WindowInfo{window_ - 1, control_->t, control_->dt};
     }
     check_daemon();  // aborted: throws with the daemon's message
@@ -597,9 +613,19 @@ class ShmParticipant final : public ParticipantLink {
     if (const std::string why = state_size_refusal(n); !why.empty()) bad(why);
     if (n > capacity_) map_generation(std::max(n, std::min(2 * capacity_, kMaxPoints)), gen_ + 1);
     count_ = n;
+    reactions_ = 0;
     return StateBuffers{{at<double>(data_, layout_.x0), 3 * n},
                         {at<double>(data_, layout_.x1), 3 * n},
                         {at<double>(data_, layout_.w), n}};
+  }
+
+  std::span<double> reactions(uint64_t m) override {
+    const uint64_t room = (layout_.bytes - layout_.react) / 24;
+    if (m > room)
+      bad("reactions(" + std::to_string(m) + "): the data segment holds " + std::to_string(room) +
+          (decl_.triangles.empty() ? "" : " (only a fluid sends reactions)"));
+    reactions_ = m;
+    return {at<double>(data_, layout_.react), 3 * m};
   }
 
   void publish() override {
@@ -608,6 +634,7 @@ class ShmParticipant final : public ParticipantLink {
       bad("data segment " + data_.name + ": field 'bytes': the segment " + why);
     DataHeader* h = header_of(data_);
     h->count = count_;
+    h->reactions = reactions_;
     h->window = window_ - 1;
     Slot& s = control_->slot[slot_];
     s.published.store(++published_, std::memory_order_release);
@@ -634,8 +661,11 @@ class ShmParticipant final : public ParticipantLink {
       bad("data segment " + data_.name + ": field 'capacity' is " + std::to_string(c.h.capacity) +
           ", this participant made it " + std::to_string(capacity_));
     repeat_ = decl_.repeats ? static_cast<uint32_t>(std::min<uint64_t>(c.h.repeat, UINT32_MAX)) : 0;
+    boundary_ = {at<const double>(data_, layout_.bnd), kBoundaryValues * c.h.boundary};
     return {at<const WireCorrection>(data_, layout_.corr), c.h.corrections};
   }
+
+  std::span<const double> boundary() const override { return boundary_; }
 
   uint32_t repeat() const override { return repeat_; }
 
@@ -758,8 +788,9 @@ class ShmParticipant final : public ParticipantLink {
   int32_t daemon_pid_ = 0;
   uint64_t nonce_ = 0;  // the session run's, read at join
   bool accepted_ = false;
-  uint64_t gen_ = 0, window_ = 0, count_ = 0, capacity_ = 0, published_ = 0;
+  uint64_t gen_ = 0, window_ = 0, count_ = 0, capacity_ = 0, published_ = 0, reactions_ = 0;
   uint32_t repeat_ = 0;
+  std::span<const double> boundary_;  // the last corrections' boundary samples
   DataLayout layout_{};
   std::string failure_;
   Clock::time_point last_check_{};
@@ -889,14 +920,21 @@ class ShmCoupler final : public CouplerLink {
     return StateView{c.h.window,
                      {at<const double>(*m.data, c.layout.x0), 3 * n},
                      {at<const double>(*m.data, c.layout.x1), 3 * n},
-                     {at<const double>(*m.data, c.layout.w), n}};
+                     {at<const double>(*m.data, c.layout.w), n},
+                     {at<const double>(*m.data, c.layout.react), 3 * c.h.reactions}};
   }
 
-  void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat) override {
+  void scatter(size_t i, std::span<const WireCorrection> c, uint32_t repeat,
+               std::span<const double> boundary) override {
     MemberState& m = members_.at(i);
     const CheckedHeader h = checked(m);  // again: a third process may have written it since gather()
     if (c.size() > max_corrections(h.h.capacity)) bad(m, "more corrections than the segment holds");
+    const uint64_t samples = boundary.size() / kBoundaryValues;
+    if (samples > (h.layout.bytes - h.layout.react) / 24 || boundary.size() % kBoundaryValues != 0)
+      bad(m, "more boundary samples than the segment holds (only a fluid takes them)");
     std::memcpy(at<WireCorrection>(*m.data, h.layout.corr), c.data(), c.size_bytes());
+    if (samples) std::memcpy(at<double>(*m.data, h.layout.bnd), boundary.data(), boundary.size_bytes());
+    header_of(*m.data)->boundary = samples;
     header_of(*m.data)->corrections = c.size();
     header_of(*m.data)->repeat = repeat;
     Slot& s = control_->slot[m.slot];

@@ -206,6 +206,66 @@ void Solver::set_container(const Container& box) {
     });
     psi_[b] = gamma * params_.density / sum;
   }
+  walls_ = xb_.size();
+  xe0_.clear(), vb_.clear(), impulse_ext_.clear();
+}
+
+void Solver::set_external_boundary(std::span<const Eigen::Vector3d> x, std::span<const Eigen::Vector3d> v) {
+  if (x.size() != v.size())
+    throw std::invalid_argument("sph: set_external_boundary: " + std::to_string(x.size()) + " positions, " +
+                                std::to_string(v.size()) + " velocities");
+  const std::size_t m = x.size();
+  xe0_.assign(x.begin(), x.end());
+  impulse_ext_.assign(m, Eigen::Vector3d::Zero());
+  external_t0_ = time_;
+  xb_.resize(walls_ + m);
+  psi_.resize(walls_ + m);
+  vb_.assign(m ? walls_ + m : 0, Eigen::Vector3d::Zero());
+  for (std::size_t k = 0; k < m; ++k) vb_[walls_ + k] = v[k];
+  // Akinci et al. 2012, eq. 4, over the samples alone (a mesh near a container wall is another body), with
+  // the container's gamma for one layer: a flat sample plane on the fluid's lattice gives the rest density.
+  const LatticeSums ls = lattice_sums(kernel_, params_.spacing);
+  const double gamma = ls.plane_w[0] / ls.w, H2 = kernel_.support() * kernel_.support();
+  CellGrid grid;
+  grid.build(xe0_, kernel_.support());
+  const auto sx = grid.sorted_positions();
+  const std::int64_t mm = static_cast<std::int64_t>(m);
+#pragma omp parallel for schedule(static)
+  for (std::int64_t k = 0; k < mm; ++k) {
+    double sum = 0;
+    grid.for_each_candidate(xe0_[k], [&](std::uint32_t c) {
+      const double d2 = (sx[c] - xe0_[k]).squaredNorm();
+      if (d2 < H2) sum += kernel_.W(std::sqrt(d2));
+    });
+    psi_[walls_ + k] = gamma * params_.density / sum;
+  }
+  move_external_boundary();
+}
+
+void Solver::move_external_boundary() {
+  const double elapsed = time_ - external_t0_;
+  for (std::size_t k = 0; k < xe0_.size(); ++k) xb_[walls_ + k] = xe0_[k] + elapsed * vb_[walls_ + k];
+  bgrid_.build(xb_, kernel_.support());
+  bgrid_.mark_near();
+}
+
+void Solver::add_external_reactions(double dt) {
+  // The wall terms of apply_pressure (DFSPH: the divergence solve's p_div_ with p_b = p_i, the
+  // constant-density solve's p_ with the capped hydrostatic p_b) and of PCISPH's pressure accelerations,
+  // each as the impulse m_i dt a_ib it gave particle i; the sample takes minus that.
+  const bool dfsph = params_.pressure_solver == PressureSolver::dfsph;
+  const double c = dt / (params_.density * params_.density);
+  const std::size_t n = x_.size();
+  for (std::size_t i = 0; i < n; ++i) {
+    const double pi = p_[i], qi = dfsph ? p_div_[i] : 0.0;
+    for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double hb) {
+      if (b < walls_) return;
+      const double pb = !dfsph                     ? std::max(pi + hb, 0.0)
+                        : params_.hydrostatic_walls ? std::min(std::max(pi + hb, 0.0), 2.0 * pi)
+                                                    : pi;
+      impulse_ext_[b - walls_] += (c * m_[i] * psi_[b] * (pi + pb + 2.0 * qi)) * gb;
+    });
+  }
 }
 
 void Solver::begin_window(double t, double window_dt) {
@@ -498,6 +558,7 @@ StepReport Solver::step(double dt) {
   rho_.resize(n);
   p_.resize(n, 0.0);
   stiffness_.resize(n);
+  if (!xe0_.empty()) move_external_boundary();
   build_neighbours(dt);
 
   // DFSPH (Bender & Koschier 2017, Algorithm 1): densities and factors at x(t), the divergence-free solve on
@@ -515,6 +576,7 @@ StepReport Solver::step(double dt) {
     density_solve(dt, r);
   else
     pcisph_solve(dt, r);
+  if (!xe0_.empty()) add_external_reactions(dt);
 
   // Symplectic Euler: PCISPH with its corrected pressure accelerations; DFSPH's v_ already holds v(t + dt).
   double speed2 = 0;

@@ -130,8 +130,21 @@ class Solver {
   void add_jet(const Jet& jet);
   /// begin_window removes particles with y < y_min (default: none removed).
   void set_kill_below(double y_min) { kill_below_ = y_min; }
-  /// Builds the container's wall particles (replaces a previous container).
+  /// Builds the container's wall particles (replaces a previous container and removes the external
+  /// boundary below).
   void set_container(const Container& box);
+  /// Moving boundary particles given from outside (a coupled mesh's samples, the boundary-particle baseline
+  /// of drench's `coupling.method: boundary_particles`), for the next advance(): #m positions (m) at the
+  /// current time() and velocities (m/s). During advance they move with their velocities and count in the
+  /// density and in both pressure solves like the container's walls (Akinci et al. 2012, Psi from their own
+  /// sampling density, the walls' p_b, free slip); D rho / Dt sees their velocity. Replaces the last call's
+  /// set (an empty one removes it) and sets external_boundary_impulses() to 0. PCISPH's predicted density
+  /// takes them where they stand at the sub-step's start.
+  void set_external_boundary(std::span<const Eigen::Vector3d> x, std::span<const Eigen::Vector3d> v);
+  /// #m impulses (N s) the fluid put on the external boundary particles since set_external_boundary: the
+  /// reaction to the pressure impulse each gave the fluid, summed over the sub-steps, so that the fluid's
+  /// momentum change from them is exactly minus their sum.
+  std::span<const Eigen::Vector3d> external_boundary_impulses() const { return impulse_ext_; }
 
   /// Starts the window [t, t + window_dt): sets time() = t, removes particles below the kill plane, emits the
   /// jets' layers for emission times in the window (placed upstream of the disc by speed * (t_emit - t), so
@@ -230,6 +243,11 @@ class Solver {
   void apply_pressure(double dt, const std::vector<Eigen::Vector3d>& base, const std::vector<double>& q,
                       bool hydrostatic);
   double largest_speed() const;
+  // The external boundary particles at time_ (x at the window's start + elapsed time * v) in xb_, and the
+  // wall grid rebuilt; after build_neighbours, the impulses the step's pressure solves gave the fluid
+  // against them go to impulse_ext_ (negated).
+  void move_external_boundary();
+  void add_external_reactions(double dt);
 
   // Particle i's neighbours (set by build_neighbours): f(j, grad_i W_ij, W_ij) for each fluid neighbour
   // j != i (W_ij only when XSPH or viscosity made the search store it, else 0), in list order.
@@ -289,6 +307,11 @@ class Solver {
   std::vector<Eigen::Vector3d> xb_;
   std::vector<double> psi_;
   CellGrid bgrid_;
+  // External boundary particles, xb_[walls_ + k] (after the container's walls_ particles): start positions,
+  // velocities (vb_: every wall particle's, 0 for the container's; empty without external ones), impulses.
+  std::size_t walls_ = 0;
+  double external_t0_ = 0;
+  std::vector<Eigen::Vector3d> xe0_, vb_, impulse_ext_;
 };
 
 }  // namespace drench::sph

@@ -136,6 +136,16 @@ class DRENCH_API Participant {
   span<const MassChange> mass_changes() const;
   // This window's new particles (after advance), for a fluid to add; empty unless the scene drips.
   span<const Emission> emitted() const;
+
+  // The boundary-particle baseline (scene `coupling.method: boundary_particles`), for a fluid only. After
+  // advance(): the meshes' boundary samples at this window's end, for the fluid to count in its density and
+  // pressure during the next window (Akinci et al. 2012), #m x 6 doubles (position m, velocity m/s); empty in
+  // other scenes and before the first window's corrections. Valid until the next advance().
+  span<const double> boundary_samples() const;
+  // With the next window's state (after state(), before advance()): #m x 3 doubles for the caller to fill
+  // with the impulse (N s) the fluid put on each of the m samples boundary_samples() gave during the window;
+  // the coupler returns them to the meshes. m must be boundary_samples().size() / 6 of the last advance().
+  span<double> reactions(size_t m);
   // Leaves the session (also done by the destructor).
   void finalize();
 

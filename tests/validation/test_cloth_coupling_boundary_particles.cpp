@@ -8,6 +8,8 @@
 #include <gtest/gtest.h>
 
 #include <algorithm>
+#include <fstream>
+#include <iterator>
 #include <string>
 #include <vector>
 
@@ -80,6 +82,36 @@ TEST(ClothCouplingBoundaryParticles, positive_control_without_samples_the_water_
   EXPECT_EQ(r.summary["boundary_particles"]["windows_with_reactions"], 0);
   EXPECT_GT(particles_below(r, -0.06), kParticles * 9 / 10);
   EXPECT_GT(r.summary["leaks"].get<long>(), kParticles / 2) << "the verifier must count the crossings";
+}
+
+// Protocol 5's samples and reactions travel on both transports, bitwise: the same frames from shm and dds.
+TEST(ClothCouplingBoundaryParticles, shm_and_dds_carry_samples_and_reactions_bitwise_alike) {
+  Watchdog dog(150s, "boundary particles on shm and dds");
+  const fs::path dir = fs::temp_directory_path() / ("drench_boundary_transports_" + std::to_string(getpid()));
+  fs::remove_all(dir);
+  fs::create_directories(dir);
+  for (const std::string t : {"shm", "dds"}) {
+    Child c({std::string(DRENCH_BIN_DIR) + "/drench", "run",
+             (fs::path(DRENCH_SOURCE_DIR) / "bench/energy/drop_on_cloth.json").string(), "--transport", t, "--out",
+             (dir / t).string(), "--quiet", "--set", "coupling.method=boundary_particles", "--set", "time.end=0.14",
+             "--set", "time.frame_every=70"},
+            dir / (t + ".log"),
+            {"OMP_NUM_THREADS=1", "CYCLONEDDS_URI=file://" DRENCH_SOURCE_DIR "/examples/cyclonedds-loopback.xml"});
+    ASSERT_EQ(c.wait_for(120s), 0) << c.log();
+  }
+  const nlohmann::json s = nlohmann::json::parse(std::ifstream(dir / "dds" / "summary.json"));
+  EXPECT_EQ(s["transport"], "dds");
+  EXPECT_GT(s["boundary_particles"]["windows_with_reactions"].get<long>(), 10) << "the water must reach the cloth";
+  int compared = 0;
+  for (const char* f : {"water_00002.vtk", "cloth_00002.obj"}) {
+    std::ifstream a(dir / "shm" / "frames" / f, std::ios::binary), b(dir / "dds" / "frames" / f, std::ios::binary);
+    ASSERT_TRUE(a && b) << f;
+    EXPECT_TRUE(std::string(std::istreambuf_iterator<char>(a), {}) == std::string(std::istreambuf_iterator<char>(b), {}))
+        << f << " differs between shm and dds";
+    ++compared;
+  }
+  EXPECT_EQ(compared, 2);
+  fs::remove_all(dir);
 }
 
 TEST(ClothCouplingBoundaryParticles, bad_method_is_refused_naming_the_key) {

@@ -1,12 +1,16 @@
 #!/usr/bin/env bash
-# Speed against error (issue 14): `drench study` over the time step on the examples jet_on_cloth,
-# slip_comparison and v_shape and the hard case bench/energy/drop_on_cloth.json, shortened to END seconds
-# (default 0.2), each against a reference at half the smallest step; writes bench/results/study.md with the
-# tables and bench/results/study_<case>.png.
+# Speed against error (issue 14): `drench study` over the time step and the coupling method on the examples
+# jet_on_cloth, slip_comparison and v_shape and the hard case bench/energy/drop_on_cloth.json, shortened to END
+# seconds (default 0.2). Per case two studies in one folder:
+#   1. --vary coupling.method=impulse,boundary_particles --vary time.dt=DTS: both methods against the impulse
+#      method at half the smallest step (the study's default reference); kept as study_vs_impulse.json;
+#   2. --vary coupling.method=boundary_particles --vary time.dt=DTS: the baseline's runs again (resumed, not
+#      rerun) against the baseline at half the smallest step (its own convergence); study.json.
+# Writes bench/results/study.md with the tables and bench/results/study_<case>.png.
 #   bench/study.sh           run every study (resumable: finished runs in $SDIR are not rerun), then the report
 #   bench/study.sh report    only rewrite the report from the studies already in $SDIR
 # SDIR (default /tmp/study) holds the studies; DTS (default 0.004,0.002,0.001) the time steps; CASES (a grep -E
-# pattern) selects cases by name; STUDY_TIMEOUT (default 900 s) stops a study that hangs.
+# pattern) selects cases by name; STUDY_TIMEOUT (default 1800 s) stops a study that hangs.
 set -uo pipefail
 cd "$(dirname "$0")/.."
 bin=build/bin/drench
@@ -15,7 +19,7 @@ mode=${1:-full}
 end=${END:-0.2}
 dts=${DTS:-0.004,0.002,0.001}
 cases=${CASES:-.}
-study_timeout=${STUDY_TIMEOUT:-900}
+study_timeout=${STUDY_TIMEOUT:-1800}
 out=bench/results/study.md
 mkdir -p bench/results "$sdir"
 
@@ -31,18 +35,21 @@ if [ "$mode" != report ]; then
   echo "date=$(date -u '+%Y-%m-%d %H:%M:%S UTC') load=$(cut -d' ' -f1-3 /proc/loadavg) end=$end dts=$dts" > "$sdir/meta.txt"
   while IFS='|' read -r name scene; do
     echo "$name" | grep -Eq "$cases" || continue
-    echo ">> $bin study $scene --vary time.dt=$dts --set time.end=$end --out $sdir/$name" >&2
-    t0=$(date +%s)
-    timeout -k 10 "$study_timeout" "$bin" study "$scene" --vary "time.dt=$dts" --set "time.end=$end" \
-      --out "$sdir/$name" > "$sdir/$name.stdout" 2> "$sdir/$name.stderr"
-    rc=$?
-    echo "$name $rc $(( $(date +%s) - t0 ))" >> "$sdir/meta.txt"
-    echo "   rc=$rc" >&2
+    for methods in impulse,boundary_particles boundary_particles; do
+      echo ">> $bin study $scene --vary coupling.method=$methods --vary time.dt=$dts --set time.end=$end --out $sdir/$name" >&2
+      t0=$(date +%s)
+      timeout -k 10 "$study_timeout" "$bin" study "$scene" --vary "coupling.method=$methods" --vary "time.dt=$dts" \
+        --set "time.end=$end" --out "$sdir/$name" > "$sdir/$name.$methods.stdout" 2> "$sdir/$name.$methods.stderr"
+      rc=$?
+      echo "$name $methods $rc $(( $(date +%s) - t0 ))" >> "$sdir/meta.txt"
+      echo "   rc=$rc" >&2
+      [ "$methods" = boundary_particles ] || { cp "$sdir/$name/study.json" "$sdir/$name/study_vs_impulse.json"; cp "$sdir/$name/study.png" "$sdir/$name/study_vs_impulse.png"; } 2>/dev/null
+    done
   done < <(matrix)
 fi
 
 for name in $(matrix | cut -d'|' -f1); do
-  [ -f "$sdir/$name/study.png" ] && cp "$sdir/$name/study.png" "bench/results/study_$name.png"
+  [ -f "$sdir/$name/study_vs_impulse.png" ] && cp "$sdir/$name/study_vs_impulse.png" "bench/results/study_$name.png"
 done
 
 SDIR="$sdir" CPU="$(lscpu | sed -n 's/^Model name: *//p' | head -1)" NPROC="$(nproc)" python3 - "$(matrix | cut -d'|' -f1)" > "$out" <<'PY'
@@ -54,71 +61,117 @@ def f(x, fmt="{:.3g}"):
     return "–" if x is None else fmt.format(x)
 def pct(x):
     return "–" if x is None else f"{100*x:.3g} %"
-print("# Speed against error: `drench study` over the time step\n")
+def load(p):
+    return json.load(open(p)) if os.path.exists(p) else None
+def summary(run):
+    p = run.get("summary") or os.path.join(run.get("dir", ""), "summary.json")
+    return load(p) or {}
+def measure(st):  # the study's own choice (docs/study.md, study.png): the cloth's RMS over its sag, else the fluid
+    has_cloth = any((r.get("errors") or {}).get("cloth_displacement_rms_relative") is not None for r in st["runs"])
+    return ("cloth_displacement_rms_relative", pct, "rms/sag") if has_cloth else ("fluid_centroid", lambda x: f(None if x is None else 1e3 * x), "centroid mm")
+def method(r):
+    return r["settings"].get("coupling.method", "impulse")
+print("# Speed against error: the impulse method against the boundary-particle baseline\n")
 print(f"Produced by `bench/study.sh` ({meta[0]}; {os.environ['CPU']}, {os.environ['NPROC']} cores, other work on "
-      "the machine at the same time: timings are upper bounds). Each case is one `drench study SCENE --vary "
-      "time.dt=... --set time.end=...`: every run a `drench run` on shared memory, one after another, against a "
-      "reference run at half the smallest step (the study's default), compared at common frame times. "
-      "Columns (docs/study.md): rms/sag and max/sag = the cloth's displacement from the reference (RMS and largest "
-      "over the vertices, the largest over the frame times) over the reference's sag (largest vertical displacement "
-      "of its cloth); centroid and front = the fluid's centre of mass and its most advanced particle along gravity, "
-      "distance from the reference's (mm); speed/bound, stretch and excess = the run's energy ledger "
-      "(`energy.speed_bound_ratio_max`, `cloth_stretch_max`, `excess_relative_max`).\n")
+      "the machine at the same time: timings are upper bounds, and runs of one study are comparable only roughly). "
+      "Per case two `drench study` runs in one folder (bench/study.sh): (1) `--vary coupling.method=impulse,"
+      "boundary_particles --vary time.dt=...`: both methods against the **impulse method at half the smallest step** "
+      "(the study's default reference, column *vs impulse ref*); (2) `--vary coupling.method=boundary_particles "
+      "--vary time.dt=...`: the baseline's runs again (resumed, not rerun) against the **baseline at half the smallest "
+      "step** (its own convergence, column *own ref*; for the impulse method its own reference is (1)'s). Every run "
+      "is a `drench run` on shared memory, one at a time. The error is the cloth's RMS displacement over the reference's "
+      "sag where the scene has a cloth, else the fluid centroid's distance (mm); the other columns as in docs/study.md. "
+      "The baseline (`coupling.method: boundary_particles`, docs/method.md) samples the cloth at the fluid's spacing "
+      "(5 mm) and counts the samples in the DFSPH solve; it has no repulsion, no CCD and no thickness (the fluid keeps "
+      "about one particle spacing from the cloth, the impulse method h = 1 mm), so the two methods converge to "
+      "different answers: the error against the impulse reference does not fall below that gap.\n")
+rows_all = []
 for name in names:
-    p = os.path.join(sdir, name, "study.json")
     print(f"## {name}\n")
-    if not os.path.exists(p):
-        print("No study.json (the study did not finish; see its .stderr).\n")
+    a = load(os.path.join(sdir, name, "study_vs_impulse.json"))
+    b = load(os.path.join(sdir, name, "study.json"))
+    if not a or not b or "runs" not in a or "runs" not in b:
+        print("No complete pair of studies (see its .stderr in the study folder).\n")
         continue
-    st = json.load(open(p))
-    ref = st["reference"]
-    sag = (ref.get("scales") or {}).get("sag")
-    print(f"Reference: Δt = {ref['dt']} s, {ref['windows']} windows, {f(ref['wall_seconds'], '{:.1f}')} s wall, "
-          f"leaks {ref['leaks']}; sag {f(None if sag is None else 1e3*sag)} mm. Frames compared every "
-          f"{st['frame_interval']:.3g} s.\n")
-    print("| Δt (s) | wall s | ms/window | leaks | min dist / h | rms/sag | max/sag | centroid mm | front mm | speed/bound | stretch | excess |")
-    print("|---|---|---|---|---|---|---|---|---|---|---|---|")
-    rows = sorted(st["runs"], key=lambda r: r["dt"])
-    for r in rows + [dict(ref, errors=None, name="reference")]:
+    key, fmt, label = measure(a)
+    own = {r["name"]: r for r in b["runs"]}
+    ra, rb = a["reference"], b["reference"]
+    print(f"References: impulse Δt = {ra['dt']} s, {f(ra['wall_seconds'], '{:.1f}')} s wall, leaks {ra['leaks']}; "
+          f"baseline Δt = {rb['dt']} s, {f(rb['wall_seconds'], '{:.1f}')} s wall, leaks {rb['leaks']}. "
+          f"Error: {label}.\n")
+    print(f"| method | Δt (s) | wall s | ms/window | coupling s | fluid s | cloth s | leaks | {label} vs impulse ref | {label} own ref | speed/bound | stretch | excess |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|---|---|")
+    runs = sorted(a["runs"], key=lambda r: (method(r) != "impulse", r["dt"]))
+    table = []
+    for r in runs:
         e = r.get("errors") or {}
+        m = method(r)
+        e_own = e.get(key) if m == "impulse" else (own.get(r["name"], {}).get("errors") or {}).get(key)
+        s = summary(r)
+        sol = s.get("solvers", {})
+        w, ws = r.get("windows"), r.get("wall_seconds")
         en = r.get("energy") or {}
-        w = r.get("windows")
-        ws = r.get("wall_seconds")
-        mm = lambda x: None if x is None else 1e3 * x
-        label = f"{r['dt']:g}" + (" (reference)" if r["name"] == "reference" else "")
-        print(f"| {label} | {f(ws, '{:.1f}')} | {f(1e3*ws/w if ws and w else None)} | {f(r.get('leaks'))} | "
-              f"{f(r.get('min_distance_over_thickness'))} | {pct(e.get('cloth_displacement_rms_relative'))} | "
-              f"{pct(e.get('cloth_displacement_max_relative'))} | {f(mm(e.get('fluid_centroid')))} | "
-              f"{f(mm(e.get('fluid_front')))} | {f(en.get('speed_bound_ratio_max'))} | {f(en.get('cloth_stretch_max'))} | "
-              f"{pct(en.get('excess_relative_max'))} |")
-    order = st.get("order", {}).get("time.dt", {})
-    if order:
-        between = [f"{a:g}–{b:g}" for a, b in zip(order["dt"], order["dt"][1:])]
-        print("\nObserved order in Δt (log-log slope between successive steps, " + ", ".join(between) + " s):\n")
-        for m in ("cloth_displacement_rms", "cloth_displacement_max", "cloth_momentum", "fluid_centroid", "fluid_front"):
-            if m in order and any(x is not None for x in order[m]):
-                print(f"- {m}: " + ", ".join(f(x, "{:.2f}") for x in order[m]))
-    h = ref.get("halving")
-    if h and h.get("errors"):
-        he = h["errors"]
-        print(f"\nThe reference's own Δt-halving difference (the run at {h['dt']:g} s against it): rms/sag "
-              f"{pct(he.get('cloth_displacement_rms_relative'))}, centroid {f(None if he.get('fluid_centroid') is None else 1e3*he['fluid_centroid'])} mm.")
-    ok = [r for r in rows if (r.get("errors") or {}).get("cloth_displacement_max_relative") is not None
-          and r["errors"]["cloth_displacement_max_relative"] <= 0.05]
-    if sag is not None:
-        if ok:
-            best = max(ok, key=lambda r: r["dt"])
-            print(f"\nLargest Δt whose cloth error (max over vertices) stays within 5 % of the sag: {best['dt']:g} s, "
-                  f"{best['wall_seconds']:.1f} s wall.")
-        else:
-            print("\nNo Δt of this grid keeps the cloth error (max over vertices) within 5 % of the sag.")
-    if os.path.exists(os.path.join("bench", "results", f"study_{name}.png")):
-        print(f"\n![{name}: error against wall time](study_{name}.png)")
+        print(f"| {m} | {r['dt']:g} | {f(ws, '{:.1f}')} | {f(1e3*ws/w if ws and w else None)} | "
+              f"{f(s.get('coupling', {}).get('seconds_total'))} | {f(sol.get('water', {}).get('solver_seconds'))} | "
+              f"{f(sol.get('cloth', {}).get('solver_seconds'))} | {f(r.get('leaks'))} | {fmt(e.get(key))} | {fmt(e_own)} | "
+              f"{f(en.get('speed_bound_ratio_max'))} | {f(en.get('cloth_stretch_max'))} | {pct(en.get('excess_relative_max'))} |")
+        table.append((m, r["dt"], ws, r.get("leaks"), e.get(key), e_own))
+    for m, ref in (("impulse", ra), ("boundary_particles", rb)):
+        print(f"| {m} (reference) | {ref['dt']:g} | {f(ref['wall_seconds'], '{:.1f}')} | "
+              f"{f(1e3*ref['wall_seconds']/ref['windows'] if ref.get('windows') else None)} | – | – | – | {f(ref.get('leaks'))} | – | – | "
+              f"{f((ref.get('energy') or {}).get('speed_bound_ratio_max'))} | {f((ref.get('energy') or {}).get('cloth_stretch_max'))} | "
+              f"{pct((ref.get('energy') or {}).get('excess_relative_max'))} |")
+    # At equal error: for each baseline run, the fastest impulse run whose error (own reference) is no larger.
+    imp = [t for t in table if t[0] == "impulse" and t[5] is not None and t[2]]
     print()
-print("The paper (Huber et al. 2015, Table 1) gives only timings: the Figure 3 scene (≈15K particles, 6300 cloth "
-      "faces, Δt = h = 0.001) took 25.30 s for 500 windows (50.6 ms per window) on an Intel i7-2600, with no error "
-      "against a reference; jet_on_cloth above is that scene, shortened.\n")
-print("Not measured here: the boundary-particle baseline (`coupling.method: boundary_particles`, issue 14) does not "
-      "exist in drench yet, so there is no comparison of methods at equal error.")
+    for m, dt, ws, leaks, e_imp, e_own in table:
+        if m != "boundary_particles" or e_own is None or not ws:
+            continue
+        ok = [t for t in imp if t[5] <= e_own]
+        if ok:
+            best = min(ok, key=lambda t: t[2])
+            x = ws / best[2]
+            print(f"- baseline at Δt {dt:g} ({fmt(e_own)}, {ws:.1f} s, {leaks} leaks): the impulse method reaches that error "
+                  f"or less at Δt {best[1]:g} in {best[2]:.1f} s: **{x:.2g}x** " + ("faster" if x >= 1 else "slower") +
+                  (" (goal 3x met)" if x >= 3 else " (goal 3x not met)"))
+            rows_all.append((name, dt, e_own, ws, leaks, best[1], best[5], best[2], x, fmt))
+        else:
+            best = min(imp, key=lambda t: t[5]) if imp else None
+            print(f"- baseline at Δt {dt:g} ({fmt(e_own)}, {ws:.1f} s, {leaks} leaks): no impulse run of this grid is that "
+                  f"close to its own reference" + (f" (its best: {fmt(best[5])} at Δt {best[1]:g}, {best[2]:.1f} s)" if best else ""))
+            rows_all.append((name, dt, e_own, ws, leaks, None, None, None, None, fmt))
+    if os.path.exists(os.path.join("bench", "results", f"study_{name}.png")):
+        print(f"\n![{name}: error against wall time (study (1): along Δt for the impulse method, and the method at the largest Δt)](study_{name}.png)")
+    print()
+print("## At equal error\n")
+print("Each baseline run against the fastest impulse run of the same case whose error (each against its own "
+      "reference) is no larger; x = baseline wall time / impulse wall time. The goal of issue 14: x ≥ 3.\n")
+print("| case | baseline Δt | its error | its wall s | its leaks | impulse Δt | its error | its wall s | x |")
+print("|---|---|---|---|---|---|---|---|---|")
+for name, dt, e, ws, leaks, idt, ie, iws, x, fmt in rows_all:
+    print(f"| {name} | {dt:g} | {fmt(e)} | {ws:.1f} | {leaks} | {f(idt, '{:g}')} | {fmt(ie)} | {f(iws, '{:.1f}')} | {f(x, '{:.2g}')} |")
+print()
+print("## The paper's Table 1 beside ours\n")
+print("Huber et al. 2015, Table 1: computation times (s) for 0.5 s of the Figure 3 scene (≈15K particles, 6300 cloth "
+      "faces, Δt = 0.001) on an Intel i7-2600, by cloth thickness h; the paper reports no error and no baseline. "
+      "Ours: `jet_on_cloth` (that scene) at h = 0.001 and the Δt of the study, shortened to 0.2 s and scaled by 2.5 to "
+      "0.5 s; cloth and fluid = the solvers' own seconds (`solvers.<name>.solver_seconds`), coupling = the daemon's "
+      "(`coupling.seconds_total`; for the baseline the sampling and the impulse distribution only, its boundary work "
+      "is inside the fluid's seconds).\n")
+print("| source | h (m) | Δt (s) | no-slip | cloth s | fluid s | coupling s |")
+print("|---|---|---|---|---|---|---|")
+for h, ns, c, fl, cp in ((0.0005, "no", 26.83, 2.97, 29.32), (0.001, "no", 26.34, 2.95, 25.30),
+                         (0.001, "yes", 27.04, 3.21, 21.37), (0.005, "no", 27.73, 3.66, 7.21)):
+    print(f"| paper, Table 1 | {h:g} | 0.001 | {ns} | {c} | {fl} | {cp} |")
+a = load(os.path.join(sdir, "jet_on_cloth", "study_vs_impulse.json"))
+if a and "runs" in a:
+    for r in sorted(a["runs"], key=lambda r: (method(r) != "impulse", r["dt"])):
+        s = summary(r)
+        k = 0.5 / s["simulated_time"] if s.get("simulated_time") else None
+        sol = s.get("solvers", {})
+        sc = lambda x: None if x is None or k is None else k * x
+        print(f"| drench, {method(r)} | 0.001 | {r['dt']:g} | no | {f(sc(sol.get('cloth', {}).get('solver_seconds')), '{:.2f}')} | "
+              f"{f(sc(sol.get('water', {}).get('solver_seconds')), '{:.2f}')} | {f(sc(s.get('coupling', {}).get('seconds_total')), '{:.2f}')} |")
+print()
 PY
 echo "wrote $out" >&2

@@ -232,8 +232,10 @@ class WindowLoop {
     if (boundary_ && sampling_) boundary_->samples_at_end(bodies_, result_, dt_, samples_);
     sent_samples_ = samples_.size() / tr::kBoundaryValues;
     const auto t = Clock::now();
-    for (size_t i = 0; i < n_; ++i)
-      link_.scatter(i, wire_[i], 0, members_[i].declaration.role == tr::Role::fluid ? samples_ : std::span<const double>{});
+    for (size_t i = 0; i < n_; ++i) {
+      const bool fluid = members_[i].declaration.role == tr::Role::fluid;
+      link_.scatter(i, wire_[i], 0, fluid ? std::span<const double>(samples_) : std::span<const double>{});
+    }
     busy_ += seconds_since(t);
     return 1e6 * busy_;
   }
@@ -453,8 +455,9 @@ int run(const Options& o) {
     j["cloth_triangles"] = cloth_triangles;
     if (loop && loop->wetting()) j["wetting"] = loop->wetting()->summary();
     if (loop) j["coupling"]["implicit"] = loop->implicit().summary();
-    j["coupling"]["method"] = s.method == scene::CouplingMethod::boundary_particles ? "boundary_particles" : "impulse";
-    if (loop && s.method == scene::CouplingMethod::boundary_particles) j["boundary_particles"] = loop->boundary_summary();
+    const bool baseline = s.method == scene::CouplingMethod::boundary_particles;
+    j["coupling"]["method"] = baseline ? "boundary_particles" : "impulse";
+    if (loop && baseline) j["boundary_particles"] = loop->boundary_summary();
     add_run_figures(o, stats, transport_us, verify_seconds, code, failure, j);
     write_json_atomically(o.summary, j);
   }

@@ -229,7 +229,10 @@ span<const double> Participant::boundary_samples() const { return impl_->boundar
 
 span<double> Participant::reactions(size_t m) {
   Impl& w = *impl_;
-  if (!w.has_state) throw Error("participant '" + w.name + "': reactions() before state() in window " + std::to_string(w.window.index), {});
+  if (!w.has_state)
+    throw Error("participant '" + w.name + "': reactions() before state() in window " +
+                    std::to_string(w.window.index),
+                {});
   if (6 * m != w.boundary.size())
     throw Error("participant '" + w.name + "': reactions(" + std::to_string(m) + "): the last corrections brought " +
                     std::to_string(w.boundary.size() / 6) + " boundary samples",

@@ -1,6 +1,6 @@
-// The boundary-particle baseline's mesh side (src/drench/coupling/boundary_particles.*): the sampling lattice,
-// samples that follow the mesh, impulses distributed by weights that sum to one, and corrections only for
-// vertices with mass.
+// The boundary-particle baseline's mesh side (src/drench/coupling/boundary_particles.*): the sampling
+// lattice, samples that follow the mesh, impulses distributed by weights that sum to one, and corrections
+// only for vertices with mass.
 #include <gtest/gtest.h>
 
 #include <vector>
@@ -31,7 +31,8 @@ TEST(MeshSamples, lattice_has_vertices_edge_points_and_inner_points_no_coarser_t
     for (int j = 0; j <= 50; ++j) {
       const Vec3 p(i / 50.0, j / 50.0, 0);
       double nearest = 1e9;
-      for (size_t k = 0; k < fine.size(); ++k) nearest = std::min(nearest, (Vec3(out[6 * k], out[6 * k + 1], out[6 * k + 2]) - p).norm());
+      for (size_t k = 0; k < fine.size(); ++k)
+        nearest = std::min(nearest, (Vec3(out[6 * k], out[6 * k + 1], out[6 * k + 2]) - p).norm());
       worst = std::max(worst, nearest);
     }
   EXPECT_LT(worst, 0.1);
@@ -65,7 +66,8 @@ TEST(BoundaryParticleCoupling, impulses_change_free_vertices_only_and_momentum_b
   const std::vector<Vec3> fluid = {{0.5, 0.5, 0.1}};
   const std::vector<double> fluid_w = {1000.0};
   const std::vector<double> w = {0.0, 10.0, 10.0, 10.0};
-  const std::vector<BodyView> bodies = {BodyView{fluid, fluid, fluid_w, {}}, BodyView{kSquare, kSquare, w, kTris}};
+  const std::vector<BodyView> bodies = {BodyView{fluid, fluid, fluid_w, {}},
+                                        BodyView{kSquare, kSquare, w, kTris}};
   BoundaryParticleCoupling c(2.0);  // the vertices alone: sample k is vertex k
   c.sample_meshes(bodies);
   ASSERT_EQ(c.size(), 4u);

@@ -25,7 +25,8 @@ using namespace std::chrono_literals;
 constexpr long kParticles = 512;  // the 8 x 8 x 8 block of drop_on_cloth.json
 
 RunResult drop(const std::string& tag, const std::vector<std::string>& extra) {
-  std::vector<std::string> sets = {"coupling.method=boundary_particles", "time.end=0.2", "time.frame_every=200"};
+  std::vector<std::string> sets = {"coupling.method=boundary_particles", "time.end=0.2",
+                                   "time.frame_every=200"};
   sets.insert(sets.end(), extra.begin(), extra.end());
   return drench_run("bench/energy/drop_on_cloth.json", "boundary_particles_" + tag, sets, 120s);
 }
@@ -43,7 +44,9 @@ long particles_below(const RunResult& r, double y) {
   return std::count_if(f.positions.begin(), f.positions.end(), [&](const Vec3& x) { return x.y() < y; });
 }
 
-Vec3 vec(const nlohmann::json& j) { return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()}; }
+Vec3 vec(const nlohmann::json& j) {
+  return {j[0].get<double>(), j[1].get<double>(), j[2].get<double>()};
+}
 
 TEST(ClothCouplingBoundaryParticles, drop_is_stopped_by_the_sampled_cloth_and_momentum_is_exchanged_exactly) {
   Watchdog dog(150s, "drop onto a sampled cloth");
@@ -60,7 +63,8 @@ TEST(ClothCouplingBoundaryParticles, drop_is_stopped_by_the_sampled_cloth_and_mo
   EXPECT_LE(r.summary["leaks"].get<long>(), kParticles / 20);
 
   // Momentum: what the fluid reports having put on the samples is what the coupler received and what the
-  // cloth's vertices got (free and pinned), and the fluid's own momentum change is gravity's impulse minus it.
+  // cloth's vertices got (free and pinned), and the fluid's own momentum change is gravity's impulse minus
+  // it.
   const nlohmann::json& fluid = r.summary["solvers"]["water"]["boundary_particles"];
   const Vec3 J = vec(fluid["impulse"]);
   ASSERT_GT(J.norm(), 1e-3) << "the drop (0.064 kg at ~1 m/s) must push the cloth";
@@ -92,21 +96,25 @@ TEST(ClothCouplingBoundaryParticles, shm_and_dds_carry_samples_and_reactions_bit
   fs::create_directories(dir);
   for (const std::string t : {"shm", "dds"}) {
     Child c({std::string(DRENCH_BIN_DIR) + "/drench", "run",
-             (fs::path(DRENCH_SOURCE_DIR) / "bench/energy/drop_on_cloth.json").string(), "--transport", t, "--out",
-             (dir / t).string(), "--quiet", "--set", "coupling.method=boundary_particles", "--set", "time.end=0.14",
-             "--set", "time.frame_every=70"},
+             (fs::path(DRENCH_SOURCE_DIR) / "bench/energy/drop_on_cloth.json").string(), "--transport", t,
+             "--out", (dir / t).string(), "--quiet", "--set", "coupling.method=boundary_particles", "--set",
+             "time.end=0.14", "--set", "time.frame_every=70"},
             dir / (t + ".log"),
-            {"OMP_NUM_THREADS=1", "CYCLONEDDS_URI=file://" DRENCH_SOURCE_DIR "/examples/cyclonedds-loopback.xml"});
+            {"OMP_NUM_THREADS=1",
+             "CYCLONEDDS_URI=file://" DRENCH_SOURCE_DIR "/examples/cyclonedds-loopback.xml"});
     ASSERT_EQ(c.wait_for(120s), 0) << c.log();
   }
   const nlohmann::json s = nlohmann::json::parse(std::ifstream(dir / "dds" / "summary.json"));
   EXPECT_EQ(s["transport"], "dds");
-  EXPECT_GT(s["boundary_particles"]["windows_with_reactions"].get<long>(), 10) << "the water must reach the cloth";
+  EXPECT_GT(s["boundary_particles"]["windows_with_reactions"].get<long>(), 10)
+      << "the water must reach the cloth";
   int compared = 0;
   for (const char* f : {"water_00002.vtk", "cloth_00002.obj"}) {
-    std::ifstream a(dir / "shm" / "frames" / f, std::ios::binary), b(dir / "dds" / "frames" / f, std::ios::binary);
+    std::ifstream a(dir / "shm" / "frames" / f, std::ios::binary),
+        b(dir / "dds" / "frames" / f, std::ios::binary);
     ASSERT_TRUE(a && b) << f;
-    EXPECT_TRUE(std::string(std::istreambuf_iterator<char>(a), {}) == std::string(std::istreambuf_iterator<char>(b), {}))
+    EXPECT_TRUE(std::string(std::istreambuf_iterator<char>(a), {}) ==
+                std::string(std::istreambuf_iterator<char>(b), {}))
         << f << " differs between shm and dds";
     ++compared;
   }
@@ -114,20 +122,35 @@ TEST(ClothCouplingBoundaryParticles, shm_and_dds_carry_samples_and_reactions_bit
   fs::remove_all(dir);
 }
 
-TEST(ClothCouplingBoundaryParticles, bad_method_is_refused_naming_the_key) {
-  Watchdog dog(60s, "bad coupling.method");
+// `drench run ... --set` each of `sets` must exit with 2 before anything runs, its output containing
+// `message`.
+void refused(const std::vector<std::string>& sets, const std::string& message) {
   const fs::path out = fs::temp_directory_path() / ("drench_bad_method_" + std::to_string(getpid()));
-  Child c({std::string(DRENCH_BIN_DIR) + "/drench", "run",
-           (fs::path(DRENCH_SOURCE_DIR) / "bench/energy/drop_on_cloth.json").string(), "--out", out.string(),
-           "--quiet", "--set", "coupling.method=boundary_particle"},
-          fs::temp_directory_path() / ("drench_bad_method_" + std::to_string(getpid()) + ".log"));
+  std::vector<std::string> argv = {std::string(DRENCH_BIN_DIR) + "/drench",
+                                   "run",
+                                   (fs::path(DRENCH_SOURCE_DIR) / "bench/energy/drop_on_cloth.json").string(),
+                                   "--out",
+                                   out.string(),
+                                   "--quiet"};
+  for (const auto& k : sets) argv.insert(argv.end(), {"--set", k});
+  Child c(argv, fs::temp_directory_path() / ("drench_bad_method_" + std::to_string(getpid()) + ".log"));
   const auto rc = c.wait_for(50s);
   ASSERT_TRUE(rc.has_value());
-  EXPECT_EQ(*rc, 2);
-  EXPECT_NE(c.log().find("'coupling.method' is 'boundary_particle', expected impulse | boundary_particles"),
-            std::string::npos)
-      << c.log();
+  EXPECT_EQ(*rc, 2) << c.log();
+  EXPECT_NE(c.log().find(message), std::string::npos) << c.log();
   fs::remove_all(out);
+}
+
+TEST(ClothCouplingBoundaryParticles, bad_method_is_refused_naming_the_key) {
+  Watchdog dog(60s, "bad coupling.method");
+  refused({"coupling.method=boundary_particle"},
+          "'coupling.method' is 'boundary_particle', expected impulse | boundary_particles");
+  refused({"coupling.method=boundary_particles", "coupling.scheme=implicit"},
+          "'coupling.method' 'boundary_particles' runs with coupling.scheme 'explicit' only");
+  refused({"coupling.method=boundary_particles", "coupling.boundary_spacing=-1"},
+          "'coupling.boundary_spacing' must be positive, not -1");
+  // (The good values run: the tests above.)
+  refused({"coupling.method=3"}, "'coupling.method' must be a string, not 3");
 }
 
 }  // namespace

@@ -15,7 +15,9 @@ int segments(double len, double spacing) {
   return std::max(1, static_cast<int>(std::ceil(len / spacing - 1e-9)));
 }
 
-Vec3 row(std::span<const double> a, size_t k) { return {a[3 * k], a[3 * k + 1], a[3 * k + 2]}; }
+Vec3 row(std::span<const double> a, size_t k) {
+  return {a[3 * k], a[3 * k + 1], a[3 * k + 2]};
+}
 
 }  // namespace
 
@@ -41,7 +43,8 @@ MeshSamples::MeshSamples(std::span<const Vec3> x, std::span<const Tri> triangles
   // Inside each triangle: the lattice of its longest edge's step, points off the edges only.
   for (const Tri& t : triangles) {
     int k = 1;
-    for (int e = 0; e < 3; ++e) k = std::max(k, edge_segments.at({std::min(t[e], t[(e + 1) % 3]), std::max(t[e], t[(e + 1) % 3])}));
+    for (int e = 0; e < 3; ++e)
+      k = std::max(k, edge_segments.at({std::min(t[e], t[(e + 1) % 3]), std::max(t[e], t[(e + 1) % 3])}));
     for (int i = 1; i < k; ++i)
       for (int j = 1; i + j < k; ++j) {
         const double bi = double(i) / k, bj = double(j) / k;
@@ -98,7 +101,8 @@ void BoundaryParticleCoupling::samples_at_end(std::span<const BodyView> bodies, 
 }
 
 CouplingResult BoundaryParticleCoupling::couple(std::span<const BodyView> bodies,
-                                                std::span<const std::span<const double>> reactions, double dt) {
+                                                std::span<const std::span<const double>> reactions,
+                                                double dt) {
   sample_meshes(bodies);
   CouplingResult r;
   r.corrections.resize(bodies.size());

@@ -1,6 +1,6 @@
 #pragma once
-// The boundary-particle baseline (scene `coupling.method: boundary_particles`): the approach Huber et al. 2015
-// §3.5 argues against, kept so that both methods can be measured in one run. Each mesh is sampled with
+// The boundary-particle baseline (scene `coupling.method: boundary_particles`): the approach Huber et al.
+// 2015 §3.5 argues against, kept so that both methods can be measured in one run. Each mesh is sampled with
 // boundary particles (Akinci et al. 2012) that the fluid counts in its own density and pressure; the
 // impulses the fluid puts on the samples come back and are distributed to the mesh's vertices. No
 // proximity test, no repulsion, no CCD: a particle that the pressure does not stop within a window passes.
@@ -32,7 +32,7 @@ class MeshSamples {
 
  private:
   struct Sample {
-    Tri v;  // vertex indices (unused entries repeat v[0] with weight 0)
+    Tri v;   // vertex indices (unused entries repeat v[0] with weight 0)
     Vec3 b;  // barycentric weights, sum 1
   };
   std::vector<Sample> samples_;
@@ -41,8 +41,8 @@ class MeshSamples {
 // One window of the baseline, for the bodies of a session (particle bodies and meshes alike): every mesh
 // body gets the impulses the fluids put on its samples in this window, v' = (x1 - x0) / dt + w J_vertex
 // for vertices with inverse mass w > 0 (kinematic vertices keep their motion: the impulse goes into the
-// mesh's driver, as in the impulse method). Fluid bodies get no corrections: their candidate end state already
-// holds the boundary's pressure.
+// mesh's driver, as in the impulse method). Fluid bodies get no corrections: their candidate end state
+// already holds the boundary's pressure.
 class BoundaryParticleCoupling {
  public:
   explicit BoundaryParticleCoupling(double spacing) : spacing_(spacing) {}

@@ -464,12 +464,14 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     s.wetting = w;
   }
   if (s.method == CouplingMethod::boundary_particles) {
-    if (s.wetting) r.fail("coupling.method", "'boundary_particles' cannot run with 'wetting' (wetting needs the impulse method's contacts)");
+    if (s.wetting)
+      r.fail("coupling.method",
+             "'boundary_particles' cannot run with 'wetting' (wetting needs the impulse method's contacts)");
     if (s.boundary.spacing == 0) {  // the fluids' spacing: Akinci et al. sample boundaries no coarser
-      s.boundary.spacing = 0.005;
-      bool any = false;
+      double spacing = INFINITY;
       for (const ParticipantSpec& p : s.participants)
-        if (p.solver == "sph") s.boundary.spacing = any ? std::min(s.boundary.spacing, p.spacing) : p.spacing, any = true;
+        if (p.solver == "sph") spacing = std::min(spacing, p.spacing);
+      s.boundary.spacing = std::isfinite(spacing) ? spacing : 0.005;
     }
   }
   if (r.has("runtime")) read_runtime(r, s.runtime);

@@ -34,7 +34,8 @@ double Solver::density_rate(std::int64_t i) const {
   Eigen::Vector3d gw = Eigen::Vector3d::Zero();
   for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double) { gw += psi_[b] * gb; });
   if (!vb_.empty())  // moving (external) boundary particles: (v_i - v_b) . grad W_ib
-    for_each_wall(i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double) { rate -= psi_[b] * vb_[b].dot(gb); });
+    for_each_wall(
+        i, [&](std::uint32_t b, const Eigen::Vector3d& gb, double) { rate -= psi_[b] * vb_[b].dot(gb); });
   return rate + vi.dot(gw);
 }
 

@@ -9,6 +9,8 @@
 # Writes bench/results/study.md with the tables and bench/results/study_<case>.png.
 #   bench/study.sh           run every study (resumable: finished runs in $SDIR are not rerun), then the report
 #   bench/study.sh report    only rewrite the report from the studies already in $SDIR
+# Then, for the leaks at large steps, one `drench run` per case, method and Δt of LEAK_DTS (default 0.01,0.02) into
+# $SDIR/leaks/<case>_<method>_<dt>.
 # SDIR (default /tmp/study) holds the studies; DTS (default 0.004,0.002,0.001) the time steps; CASES (a grep -E
 # pattern) selects cases by name; STUDY_TIMEOUT (default 1800 s) stops a study that hangs.
 set -uo pipefail
@@ -18,6 +20,7 @@ sdir=${SDIR:-/tmp/study}
 mode=${1:-full}
 end=${END:-0.2}
 dts=${DTS:-0.004,0.002,0.001}
+leak_dts=${LEAK_DTS:-0.01,0.02}
 cases=${CASES:-.}
 study_timeout=${STUDY_TIMEOUT:-1800}
 out=bench/results/study.md
@@ -44,6 +47,14 @@ if [ "$mode" != report ]; then
       echo "$name $methods $rc $(( $(date +%s) - t0 ))" >> "$sdir/meta.txt"
       echo "   rc=$rc" >&2
       [ "$methods" = boundary_particles ] || { cp "$sdir/$name/study.json" "$sdir/$name/study_vs_impulse.json"; cp "$sdir/$name/study.png" "$sdir/$name/study_vs_impulse.png"; } 2>/dev/null
+    done
+    for m in impulse boundary_particles; do
+      for dt in ${leak_dts//,/ }; do
+        d="$sdir/leaks/${name}_${m}_$dt"
+        [ -f "$d/summary.json" ] && continue
+        timeout -k 10 "$study_timeout" "$bin" run "$scene" --out "$d" --quiet --set "coupling.method=$m" \
+          --set "time.dt=$dt" --set "time.end=$end" > /dev/null 2> "$d.stderr"
+      done
     done
   done < <(matrix)
 fi
@@ -143,6 +154,23 @@ for name in names:
     if os.path.exists(os.path.join("bench", "results", f"study_{name}.png")):
         print(f"\n![{name}: error against wall time (study (1): along Δt for the impulse method, and the method at the largest Δt)](study_{name}.png)")
     print()
+print("## Leaks at large steps\n")
+print("One `drench run` per case, method and Δt (bench/study.sh, LEAK_DTS), same end time; leaks counted by the "
+      "independent verifier over every window (DESIGN's bar: 0 at Δt 0.001 and at 10 times that).\n")
+print("| case | method | Δt (s) | windows | leaks | wall s | speed/bound | stretch |")
+print("|---|---|---|---|---|---|---|---|")
+ldir = os.path.join(sdir, "leaks")
+for name in names:
+    for m in ("impulse", "boundary_particles"):
+        for d in sorted((x for x in (os.listdir(ldir) if os.path.isdir(ldir) else []) if x.startswith(f"{name}_{m}_")),
+                        key=lambda x: float(x.rsplit("_", 1)[1])):
+            s = load(os.path.join(ldir, d, "summary.json"))
+            if not isinstance(s, dict):
+                continue
+            en = s.get("energy") or {}
+            print(f"| {name} | {m} | {d.rsplit('_', 1)[1]} | {s.get('windows')} | {s.get('leaks')} | "
+                  f"{f(s.get('wall_seconds'), '{:.1f}')} | {f(en.get('speed_bound_ratio_max'))} | {f(en.get('cloth_stretch_max'))} |")
+print()
 print("## At equal error\n")
 print("Each baseline run against the fastest impulse run of the same case whose error (each against its own "
       "reference) is no larger; x = baseline wall time / impulse wall time. The goal of issue 14: x ≥ 3.\n")
@@ -151,6 +179,26 @@ print("|---|---|---|---|---|---|---|---|---|")
 for name, dt, e, ws, leaks, idt, ie, iws, x, fmt in rows_all:
     print(f"| {name} | {dt:g} | {fmt(e)} | {ws:.1f} | {leaks} | {f(idt, '{:g}')} | {fmt(ie)} | {f(iws, '{:.1f}')} | {f(x, '{:.2g}')} |")
 print()
+met = [r for r in rows_all if r[8] is not None and r[8] >= 3]
+compared = [r for r in rows_all if r[8] is not None]
+print(f"The goal (x ≥ 3) is met in {len(met)} of the {len(compared)} comparisons that have an impulse run at equal "
+      f"error; {len(rows_all) - len(compared)} baseline runs have none (their error against their own reference is "
+      "below every impulse run's against its own).\n")
+print("How to read this (written for the run recorded above, 2026-12-18): at these steps both methods' errors are "
+      "dominated by the time step (the splash of the jet or the drop is far from the asymptotic range, docs/study.md), "
+      "so at each Δt the two methods are within a few points of each other, and their wall times are about equal: "
+      "the baseline saves the coupler's CCD (its coupling seconds are the sampling and the impulse distribution) but "
+      "pays in the fluid (12.8K samples on the 56 x 56 cloth in every neighbour search and pressure iteration), and "
+      "the cloth solver, the same in both, is the largest part of either. **The impulse method is not 3x faster than "
+      "the baseline at equal error on these cases** (x from about 0.5 to 1.7). Where the baseline loses is what the "
+      "error columns do not show: it leaks where the impulse method does not (the jet onto the static V: 15–26 "
+      "crossings at every Δt down to the reference's 0.0005, 24–33 at Δt 0.01–0.02; the jet onto the cloth 64 at Δt 0.02, "
+      "slip_comparison 5 and 15 at 0.01 and 0.02: the table above), its fastest particles run further above their "
+      "energy bound (speed/bound 1.3–2.2 against 1.0–1.4, but 1.96 for the impulse method's V at Δt 0.001), it keeps the fluid about one "
+      "particle spacing from the cloth instead of h (the paper's §3.5: no thickness to control), and on "
+      "slip_comparison it gains up to 3 % energy (the samples move with their velocity at the window's start while "
+      "the cloth answers within the window). The baseline here is Akinci boundary particles inside drench's own "
+      "DFSPH with CFL sub-steps; a fluid that took one step per window would leak far more.\n")
 print("## The paper's Table 1 beside ours\n")
 print("Huber et al. 2015, Table 1: computation times (s) for 0.5 s of the Figure 3 scene (≈15K particles, 6300 cloth "
       "faces, Δt = 0.001) on an Intel i7-2600, by cloth thickness h; the paper reports no error and no baseline. "

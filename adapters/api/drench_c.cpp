@@ -154,6 +154,25 @@ int drench_emitted(const drench_participant* p, const drench_emission** emission
   return DRENCH_OK;
 }
 
+int drench_boundary_samples(const drench_participant* p, const double** samples, uint64_t* count) {
+  if (!p || !samples || !count) {
+    last_error = "drench_boundary_samples: NULL argument";
+    return DRENCH_ERROR;
+  }
+  const auto got = p->cpp.boundary_samples();
+  *samples = got.data();
+  *count = got.size() / 6;
+  return DRENCH_OK;
+}
+
+int drench_reactions(drench_participant* p, uint64_t m, double** reactions) {
+  if (!p || !reactions) {
+    last_error = "drench_reactions: NULL argument";
+    return DRENCH_ERROR;
+  }
+  return guarded([&] { *reactions = p->cpp.reactions(m).data(); });
+}
+
 void drench_finalize(drench_participant* p) {
   if (!p) return;
   guarded([&] { p->cpp.finalize(); });

@@ -87,6 +87,13 @@ DRENCH_API int drench_advance_apply(drench_participant* p, double* x, double* v,
  * particles for a fluid to add (empty unless the scene drips); valid until the next drench_state or advance. */
 DRENCH_API int drench_mass_changes(const drench_participant* p, const drench_mass_change** changes, uint64_t* count);
 DRENCH_API int drench_emitted(const drench_participant* p, const drench_emission** emissions, uint64_t* count);
+/* The boundary-particle baseline (scene coupling.method "boundary_particles"), a fluid only. After
+ * drench_advance: the meshes' boundary samples for the next window, *count samples of 6 doubles (position,
+ * velocity), valid until the next advance; none in other scenes. After the next window's drench_state: the
+ * buffer of m x 3 doubles (m = that count) to fill with the impulse (N s) the fluid put on each sample.
+ * Mirror Participant::boundary_samples / reactions. */
+DRENCH_API int drench_boundary_samples(const drench_participant* p, const double** samples, uint64_t* count);
+DRENCH_API int drench_reactions(drench_participant* p, uint64_t m, double** reactions);
 /* Leaves the session and frees p. */
 DRENCH_API void drench_finalize(drench_participant* p);
 DRENCH_API const char* drench_last_error(void);

@@ -55,6 +55,7 @@ struct ReconstructOptions {
   bool contact_delta_set = false;
   bool no_contact = false;
   bool no_guarantee = false;
+  bool dense = false;  // --dense: the dense-grid field and marching cubes (for comparison)
   bool json = false;
   std::string section_png;  // plain against contact-aware cross-section picture
   std::string section_axis = "z";

@@ -68,6 +68,7 @@ ReconstructParams params_of(const ReconstructOptions& o) {
   p.surface_threshold = o.surface_threshold;
   p.contact_aware = !o.no_contact;
   p.guarantee = !o.no_guarantee;
+  p.sparse = !o.dense;
   p.contact_delta = o.contact_delta;
   if (o.contact_delta_set && !(o.contact_delta >= 0))
     throw std::invalid_argument("--contact-delta must be >= 0 (got " + std::to_string(o.contact_delta) + ")");
@@ -81,8 +82,12 @@ nlohmann::json stats_json(const Reconstruction& rec, bool contact_aware) {
           {"triangles", rec.mesh.triangles.size()},
           {"contact_aware", contact_aware},
           {"grid_nodes", s.grid_nodes},
+          {"blocks", s.blocks},
+          {"stored_nodes", s.stored_nodes},
+          {"computed_nodes", s.computed_nodes},
           {"near_cloth_nodes", s.near_cloth_nodes},
           {"delta_reset_nodes", s.delta_reset_nodes},
+          {"tested_contributions", s.tested_contributions},
           {"occluded_contributions", s.occluded_contributions},
           {"repair_passes", s.repair_passes},
           {"repair_reset_nodes", s.repair_reset_nodes},

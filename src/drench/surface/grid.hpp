@@ -1,5 +1,6 @@
 #pragma once
 // The regular grid of marching-cubes nodes shared by the scalar field, the contact steps and marching cubes.
+#include <array>
 #include <cstddef>
 #include <cstdint>
 
@@ -17,6 +18,10 @@ struct NodeGrid {
   std::size_t size() const { return std::size_t(nx) * std::size_t(ny) * std::size_t(nz); }
   std::size_t index(int i, int j, int k) const {
     return std::size_t(i) + std::size_t(nx) * (std::size_t(j) + std::size_t(ny) * std::size_t(k));
+  }
+  std::array<int, 3> coords(std::size_t index) const {
+    const std::size_t rest = index / std::size_t(nx);
+    return {int(index % std::size_t(nx)), int(rest % std::size_t(ny)), int(rest / std::size_t(ny))};
   }
   Vec3 position(int i, int j, int k) const { return origin + cell * Vec3(i, j, k); }
 };

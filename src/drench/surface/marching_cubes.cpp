@@ -120,6 +120,74 @@ const std::array<CubeCase, 256>& cube_case_table() {
   return table;
 }
 
+namespace {
+
+// The zero crossing on the grid edge from node (i, j, k) along `axis`, whose end values fa, fb lie on
+// different sides; strictly inside the edge because phi < 0 on one end and >= 0 on the other.
+Vec3 crossing(const NodeGrid& g, int i, int j, int k, int axis, double fa, double fb) {
+  double t = fa / (fa - fb);
+  t = std::clamp(t, 1e-6, 1.0 - 1e-6);  // never on a node: keeps every triangle non-degenerate
+  Vec3 p = g.position(i, j, k);
+  p[axis] += t * g.cell;
+  return p;
+}
+
+// Lower node (as an offset with the given node strides) and axis of each of the 12 cube edges.
+struct CubeEdgeOffsets {
+  std::array<std::size_t, 12> base;
+  std::array<int, 12> axis;
+};
+CubeEdgeOffsets cube_edge_offsets(const std::size_t stride[3]) {
+  CubeEdgeOffsets o;
+  for (int e = 0; e < 12; ++e) {
+    const int a = kCubeEdges[e][0], b = kCubeEdges[e][1];
+    o.axis[e] = (a ^ b) == 1 ? 0 : ((a ^ b) == 2 ? 1 : 2);
+    o.base[e] = (a & 1) * stride[0] + ((a >> 1) & 1) * stride[1] + ((a >> 2) & 1) * stride[2];
+  }
+  return o;
+}
+
+// Inside mask of the cube whose lowest node is `base` (bit c for corner c).
+template <class Inside>
+int cube_mask(std::size_t base, const std::size_t stride[3], Inside&& inside) {
+  int mask = 0;
+  for (int c = 0; c < 8; ++c)
+    mask |= int(inside(base + (c & 1) * stride[0] + ((c >> 1) & 1) * stride[1] + ((c >> 2) & 1) * stride[2]))
+            << c;
+  return mask;
+}
+
+// Appends the triangles of case `cc`; vertex(axis, node) gives the vertex id of a grid edge.
+template <class Vertex>
+void emit_cube(const CubeCase& cc, std::size_t base, const CubeEdgeOffsets& o, Vertex&& vertex,
+               std::vector<Tri>& out) {
+  for (int t = 0; t < cc.count; ++t) {
+    Tri tri;
+    for (int v = 0; v < 3; ++v) {
+      const int e = cc.triangles[std::size_t(t)][std::size_t(v)];
+      tri[std::size_t(v)] = vertex(o.axis[e], base + o.base[e]);
+      assert(tri[std::size_t(v)] >= 0);
+    }
+    out.push_back(tri);
+  }
+}
+
+// Concatenates the per-slab or per-block triangles (and their cubes) in order.
+void append_parts(const std::vector<std::vector<Tri>>& tris, const std::vector<std::vector<std::size_t>>& cubes,
+                  SurfaceMesh& mesh, std::vector<std::size_t>* cube_of_triangle) {
+  std::size_t total = 0;
+  for (const auto& t : tris) total += t.size();
+  mesh.triangles.clear();
+  mesh.triangles.reserve(total);
+  for (const auto& t : tris) mesh.triangles.insert(mesh.triangles.end(), t.begin(), t.end());
+  if (!cube_of_triangle) return;
+  cube_of_triangle->clear();
+  cube_of_triangle->reserve(total);
+  for (const auto& c : cubes) cube_of_triangle->insert(cube_of_triangle->end(), c.begin(), c.end());
+}
+
+}  // namespace
+
 SurfaceMesh marching_cubes(const NodeGrid& g, std::span<const float> phi,
                            std::vector<std::size_t>* cube_of_triangle) {
   assert(phi.size() == g.size());
@@ -159,13 +227,7 @@ SurfaceMesh marching_cubes(const NodeGrid& g, std::span<const float> phi,
           if (ijk[axis] + 1 >= dims[axis]) continue;
           const std::size_t b = a + stride[axis];
           if (inside(a) == inside(b)) continue;
-          // The zero crossing; strictly inside the edge because phi < 0 on one end and >= 0 on the other.
-          const double fa = phi[a], fb = phi[b];
-          double t = fa / (fa - fb);
-          t = std::clamp(t, 1e-6, 1.0 - 1e-6);  // never on a node: keeps every triangle non-degenerate
-          Vec3 p = g.position(i, j, k);
-          p[axis] += t * g.cell;
-          mesh.vertices[id] = p;
+          mesh.vertices[id] = crossing(g, i, j, k, axis, phi[a], phi[b]);
           edge_vertex[std::size_t(axis) * n + a] = int32_t(id);
           ++id;
         }
@@ -176,53 +238,144 @@ SurfaceMesh marching_cubes(const NodeGrid& g, std::span<const float> phi,
   const int cube_slabs = std::max(0, nz - 1);
   std::vector<std::vector<Tri>> slab_tris(static_cast<std::size_t>(cube_slabs));
   std::vector<std::vector<std::size_t>> slab_cubes(static_cast<std::size_t>(cube_slabs));
-  // Lower node and axis of each cube edge, as offsets from the cube's lowest node.
-  std::array<std::size_t, 12> edge_base;
-  std::array<int, 12> edge_axis;
-  for (int e = 0; e < 12; ++e) {
-    const int a = kCubeEdges[e][0], b = kCubeEdges[e][1];
-    edge_axis[e] = (a ^ b) == 1 ? 0 : ((a ^ b) == 2 ? 1 : 2);
-    edge_base[e] = (a & 1) * stride[0] + ((a >> 1) & 1) * stride[1] + ((a >> 2) & 1) * stride[2];
-  }
+  const CubeEdgeOffsets offsets = cube_edge_offsets(stride);
+  auto vertex = [&](int axis, std::size_t node) { return edge_vertex[std::size_t(axis) * n + node]; };
 #pragma omp parallel for schedule(dynamic, 1)
   for (int k = 0; k < cube_slabs; ++k) {
     auto& tris = slab_tris[std::size_t(k)];
     for (int j = 0; j + 1 < g.ny; ++j)
       for (int i = 0; i + 1 < g.nx; ++i) {
         const std::size_t base = g.index(i, j, k);
-        int mask = 0;
-        for (int c = 0; c < 8; ++c) {
-          const std::size_t node =
-              base + (c & 1) * stride[0] + ((c >> 1) & 1) * stride[1] + ((c >> 2) & 1) * stride[2];
-          mask |= int(inside(node)) << c;
-        }
-        const CubeCase& cc = table[std::size_t(mask)];
-        for (int t = 0; t < cc.count; ++t) {
-          Tri tri;
-          for (int v = 0; v < 3; ++v) {
-            const int e = cc.triangles[std::size_t(t)][std::size_t(v)];
-            tri[std::size_t(v)] = edge_vertex[std::size_t(edge_axis[e]) * n + base + edge_base[e]];
-            assert(tri[std::size_t(v)] >= 0);
-          }
-          tris.push_back(tri);
-          if (cube_of_triangle) slab_cubes[std::size_t(k)].push_back(base);
-        }
+        emit_cube(table[std::size_t(cube_mask(base, stride, inside))], base, offsets, vertex, tris);
+        if (cube_of_triangle) slab_cubes[std::size_t(k)].resize(tris.size(), base);
       }
   }
-  std::size_t total = 0;
-  for (const auto& t : slab_tris) total += t.size();
-  mesh.triangles.reserve(total);
-  if (cube_of_triangle) {
-    cube_of_triangle->clear();
-    cube_of_triangle->reserve(total);
+  append_parts(slab_tris, slab_cubes, mesh, cube_of_triangle);
+  return mesh;
+}
+
+namespace {
+
+// A block's nodes and those of its upper neighbours, (kBlock + 1)^3 of them: every cube whose lowest node
+// lies in the block, and every grid edge leaving one of its nodes, has its ends here.
+struct Window {
+  static constexpr int kEdge = BlockField::kBlock + 1;
+  static constexpr std::size_t kNodes = std::size_t(kEdge) * kEdge * kEdge;
+  static constexpr std::size_t kStride[3] = {1, std::size_t(kEdge), std::size_t(kEdge) * kEdge};
+  std::array<float, kNodes> phi;
+  std::array<int32_t, 3 * kNodes> edge;  // [axis * kNodes + node]: vertex id, -1 for none (or unknown yet)
+  std::array<int, 3> lo, hi;             // the block's nodes in the grid, [lo, hi) per axis
+
+  static std::size_t at(int i, int j, int k) { return std::size_t(i) + kStride[1] * j + kStride[2] * k; }
+};
+
+// Calls f(window node, neighbour slot or -1, node in that block) for every node of the window of block s.
+template <class F>
+void for_window(const BlockField& field, std::size_t s, F&& f) {
+  constexpr int B = BlockField::kBlock;
+  const auto& b = field.blocks[s];
+  int32_t neighbour[8];
+  for (int d = 0; d < 8; ++d) neighbour[d] = field.slot_of(b[0] + (d & 1), b[1] + ((d >> 1) & 1), b[2] + (d >> 2));
+  for (int k = 0; k < Window::kEdge; ++k)
+    for (int j = 0; j < Window::kEdge; ++j)
+      for (int i = 0; i < Window::kEdge; ++i) {
+        const int d = int(i == B) | int(j == B) << 1 | int(k == B) << 2;
+        f(Window::at(i, j, k), neighbour[d], BlockField::local(i % B, j % B, k % B));
+      }
+}
+
+void load_phi(const BlockField& field, std::size_t s, Window& w) {
+  w.lo = field.lo(s);
+  w.hi = field.hi(s);
+  for_window(field, s, [&](std::size_t n, int32_t slot, int local) {
+    w.phi[n] = slot < 0 ? field.outside : field.phi[std::size_t(slot) * BlockField::kNodes + std::size_t(local)];
+  });
+}
+
+// Calls f(axis, window node, global i, j, k) for every grid edge that leaves a node of the block and
+// crosses the surface.
+template <class F>
+void for_block_crossings(const NodeGrid& g, const Window& w, F&& f) {
+  const int dims[3] = {g.nx, g.ny, g.nz};
+  for (int k = w.lo[2]; k < w.hi[2]; ++k)
+    for (int j = w.lo[1]; j < w.hi[1]; ++j)
+      for (int i = w.lo[0]; i < w.hi[0]; ++i) {
+        const std::size_t a = Window::at(i - w.lo[0], j - w.lo[1], k - w.lo[2]);
+        const int ijk[3] = {i, j, k};
+        for (int axis = 0; axis < 3; ++axis)
+          if (ijk[axis] + 1 < dims[axis] && (w.phi[a] < 0.0f) != (w.phi[a + Window::kStride[axis]] < 0.0f))
+            f(axis, a, i, j, k);
+      }
+}
+
+}  // namespace
+
+SurfaceMesh marching_cubes(const BlockField& field, std::vector<std::size_t>* cube_of_triangle) {
+  const NodeGrid& g = field.grid;
+  const auto& table = cube_case_table();
+  const std::ptrdiff_t blocks = std::ptrdiff_t(field.blocks.size());
+  constexpr std::size_t N = BlockField::kNodes;
+
+  // Pass 1: one vertex per crossing grid edge, owned by the block of its lower node; ids block by block.
+  std::vector<std::size_t> first(field.blocks.size() + 1, 0);
+#pragma omp parallel
+  {
+    Window w;
+#pragma omp for schedule(dynamic, 1)
+    for (std::ptrdiff_t s = 0; s < blocks; ++s) {
+      load_phi(field, std::size_t(s), w);
+      std::size_t count = 0;
+      for_block_crossings(g, w, [&](int, std::size_t, int, int, int) { ++count; });
+      first[std::size_t(s) + 1] = count;
+    }
   }
-  for (int k = 0; k < cube_slabs; ++k) {
-    mesh.triangles.insert(mesh.triangles.end(), slab_tris[std::size_t(k)].begin(),
-                          slab_tris[std::size_t(k)].end());
-    if (cube_of_triangle)
-      cube_of_triangle->insert(cube_of_triangle->end(), slab_cubes[std::size_t(k)].begin(),
-                               slab_cubes[std::size_t(k)].end());
+  std::partial_sum(first.begin(), first.end(), first.begin());
+  SurfaceMesh mesh;
+  mesh.vertices.resize(first.back());
+  std::vector<int32_t> edge_vertex(3 * N * field.blocks.size(), -1);  // [(slot * 3 + axis) * N + local]
+#pragma omp parallel
+  {
+    Window w;
+#pragma omp for schedule(dynamic, 1)
+    for (std::ptrdiff_t s = 0; s < blocks; ++s) {
+      load_phi(field, std::size_t(s), w);
+      std::size_t id = first[std::size_t(s)];
+      for_block_crossings(g, w, [&](int axis, std::size_t a, int i, int j, int k) {
+        mesh.vertices[id] = crossing(g, i, j, k, axis, w.phi[a], w.phi[a + Window::kStride[axis]]);
+        const int local = BlockField::local(i - w.lo[0], j - w.lo[1], k - w.lo[2]);
+        edge_vertex[(std::size_t(s) * 3 + std::size_t(axis)) * N + std::size_t(local)] = int32_t(id++);
+      });
+    }
   }
+
+  // Pass 2: triangles cube by cube, block by block, concatenated in block order.
+  std::vector<std::vector<Tri>> block_tris(field.blocks.size());
+  std::vector<std::vector<std::size_t>> block_cubes(field.blocks.size());
+  const CubeEdgeOffsets offsets = cube_edge_offsets(Window::kStride);
+#pragma omp parallel
+  {
+    Window w;
+#pragma omp for schedule(dynamic, 1)
+    for (std::ptrdiff_t s = 0; s < blocks; ++s) {
+      load_phi(field, std::size_t(s), w);
+      for_window(field, std::size_t(s), [&](std::size_t n, int32_t slot, int local) {
+        for (std::size_t axis = 0; axis < 3; ++axis)
+          w.edge[axis * Window::kNodes + n] =
+              slot < 0 ? -1 : edge_vertex[(std::size_t(slot) * 3 + axis) * N + std::size_t(local)];
+      });
+      auto vertex = [&](int axis, std::size_t node) { return w.edge[std::size_t(axis) * Window::kNodes + node]; };
+      auto inside = [&](std::size_t node) { return w.phi[node] < 0.0f; };
+      auto& tris = block_tris[std::size_t(s)];
+      for (int k = w.lo[2]; k < std::min(w.hi[2], g.nz - 1); ++k)
+        for (int j = w.lo[1]; j < std::min(w.hi[1], g.ny - 1); ++j)
+          for (int i = w.lo[0]; i < std::min(w.hi[0], g.nx - 1); ++i) {
+            const std::size_t base = Window::at(i - w.lo[0], j - w.lo[1], k - w.lo[2]);
+            emit_cube(table[std::size_t(cube_mask(base, Window::kStride, inside))], base, offsets, vertex, tris);
+            if (cube_of_triangle) block_cubes[std::size_t(s)].resize(tris.size(), g.index(i, j, k));
+          }
+    }
+  }
+  append_parts(block_tris, block_cubes, mesh, cube_of_triangle);
   return mesh;
 }
 

@@ -6,6 +6,7 @@
 #include <vector>
 
 #include "drench/geometry/vec.hpp"
+#include "drench/surface/block_field.hpp"
 #include "drench/surface/grid.hpp"
 
 namespace drench {
@@ -39,5 +40,11 @@ extern const std::array<std::array<int, 2>, 12> kCubeEdges;
 // each triangle came from.
 SurfaceMesh marching_cubes(const NodeGrid& grid, std::span<const float> phi,
                            std::vector<std::size_t>* cube_of_triangle = nullptr);
+
+// The same over a block field: only the cubes whose lowest node lies in an occupied block, which are all the
+// cubes with a node inside when every node next to an inside one lies in an occupied block (as
+// `occupied_blocks` makes them). The same vertices and triangles as marching_cubes(field.grid,
+// field.dense()) but numbered block by block; parallel over blocks, independent of the thread count.
+SurfaceMesh marching_cubes(const BlockField& field, std::vector<std::size_t>* cube_of_triangle = nullptr);
 
 }  // namespace drench

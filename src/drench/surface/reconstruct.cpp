@@ -1,5 +1,6 @@
 #include "drench/surface/reconstruct.hpp"
 
+#include <algorithm>
 #include <chrono>
 #include <cmath>
 #include <stdexcept>
@@ -41,9 +42,49 @@ NodeGrid make_grid(std::span<const Vec3> particles, double cell, double margin) 
   return g;
 }
 
+// The field in the layout the parameters ask for, with what the guarantee step needs of it.
+struct Field {
+  bool sparse = true;
+  std::vector<float> dense;  // NodeGrid indexing
+  BlockField blocks;
+  std::vector<char> block_near_cloth;  // per occupied block: a cloth box within R + a cell of its nodes
+
+  SurfaceMesh extract(const NodeGrid& g, std::vector<std::size_t>* cube_of) const {
+    return sparse ? marching_cubes(blocks, cube_of) : marching_cubes(g, dense, cube_of);
+  }
+  // The value of node (i, j, k), or null where the sparse field stores none (outside).
+  float* node(const NodeGrid& g, int i, int j, int k) {
+    if (!sparse) return &dense[g.index(i, j, k)];
+    const std::ptrdiff_t o = blocks.offset(i, j, k);
+    return o < 0 ? nullptr : &blocks.phi[std::size_t(o)];
+  }
+  // False for a cube whose triangles cannot touch the cloth: no cloth box near its block.
+  bool may_touch(const NodeGrid& g, std::size_t cube) const {
+    if (!sparse) return true;
+    const auto n = g.coords(cube);
+    constexpr int B = BlockField::kBlock;
+    return block_near_cloth[std::size_t(blocks.slot_of(n[0] / B, n[1] / B, n[2] / B))] != 0;
+  }
+};
+
+std::vector<char> blocks_near_cloth(const BlockField& f, const ClothVisibility& cloth, double reach) {
+  std::vector<char> near(f.blocks.size(), 0);
+  std::vector<uint32_t> hits;
+  for (std::size_t s = 0; s < f.blocks.size(); ++s) {
+    const auto lo = f.lo(s), hi = f.hi(s);
+    Aabb box;
+    box.add(f.grid.position(lo[0], lo[1], lo[2]));
+    box.add(f.grid.position(hi[0], hi[1], hi[2]));
+    box.inflate(reach);
+    cloth.near(box, hits);
+    near[s] = !hits.empty();
+  }
+  return near;
+}
+
 // The guarantee step: indices of the cubes whose triangles touch the cloth.
 std::vector<std::size_t> touching_cubes(const SurfaceMesh& mesh, const std::vector<std::size_t>& cube_of,
-                                        const ClothVisibility& cloth) {
+                                        const ClothVisibility& cloth, const Field& field, const NodeGrid& g) {
   std::vector<std::size_t> cubes;
   const std::ptrdiff_t n = std::ptrdiff_t(mesh.triangles.size());
 #pragma omp parallel
@@ -52,6 +93,7 @@ std::vector<std::size_t> touching_cubes(const SurfaceMesh& mesh, const std::vect
     std::vector<std::size_t> local;
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t t = 0; t < n; ++t) {
+      if (!field.may_touch(g, cube_of[std::size_t(t)])) continue;
       const Tri& tri = mesh.triangles[std::size_t(t)];
       const Vec3 &a = mesh.vertices[std::size_t(tri[0])], &b = mesh.vertices[std::size_t(tri[1])],
                  &c = mesh.vertices[std::size_t(tri[2])];
@@ -108,7 +150,17 @@ Reconstruction reconstruct(std::span<const Vec3> particles, const ReconstructPar
   fp.w_max = 1.0;
   FieldStats fs;
   auto t = Clock::now();
-  std::vector<float> phi = scalar_field(particles, fp, grid, contact ? &cloth : nullptr, delta, &fs);
+  Field field;
+  field.sparse = p.sparse;
+  const ClothVisibility* seen = contact ? &cloth : nullptr;
+  if (p.sparse) {
+    field.blocks = scalar_field_sparse(particles, fp, grid, seen, delta, &fs);
+    st.blocks = field.blocks.blocks.size();
+    st.stored_nodes = st.blocks * BlockField::kNodes;
+  } else {
+    field.dense = scalar_field(particles, fp, grid, seen, delta, &fs);
+    st.stored_nodes = grid.size();
+  }
   st.seconds_field = since(t);
   st.computed_nodes = fs.computed_nodes;
   st.near_cloth_nodes = fs.near_cloth_nodes;
@@ -118,27 +170,29 @@ Reconstruction reconstruct(std::span<const Vec3> particles, const ReconstructPar
 
   t = Clock::now();
   std::vector<std::size_t> cube_of;
-  out.mesh = marching_cubes(grid, phi, contact ? &cube_of : nullptr);
+  out.mesh = field.extract(grid, contact ? &cube_of : nullptr);
   st.seconds_marching = since(t);
 
   if (contact) {
     t = Clock::now();
-    const std::size_t sx = 1, sy = std::size_t(grid.nx), sz = std::size_t(grid.nx) * std::size_t(grid.ny);
+    if (p.sparse) field.block_near_cloth = blocks_near_cloth(field.blocks, cloth, 1e-6 * cell);
     for (;;) {
-      const std::vector<std::size_t> cubes = touching_cubes(out.mesh, cube_of, cloth);
+      const std::vector<std::size_t> cubes = touching_cubes(out.mesh, cube_of, cloth, field, grid);
       st.touching_triangles = cubes.size();  // cubes, while repairing; triangles once settled
       if (cubes.empty() || !p.guarantee) break;
       // Resetting only ever turns inside nodes outside, so this ends: each pass resets at least one node.
-      for (std::size_t base : cubes)
+      for (std::size_t base : cubes) {
+        const auto n = grid.coords(base);
         for (int c = 0; c < 8; ++c) {
-          const std::size_t node = base + (c & 1) * sx + ((c >> 1) & 1) * sy + ((c >> 2) & 1) * sz;
-          if (phi[node] < 0) {
-            phi[node] = float(R);
+          float* node = field.node(grid, n[0] + (c & 1), n[1] + ((c >> 1) & 1), n[2] + ((c >> 2) & 1));
+          if (node && *node < 0) {
+            *node = float(R);
             ++st.repair_reset_nodes;
           }
         }
+      }
       ++st.repair_passes;
-      out.mesh = marching_cubes(grid, phi, &cube_of);
+      out.mesh = field.extract(grid, &cube_of);
     }
     if (st.touching_triangles > 0) {
       // Without the guarantee step, report triangles rather than cubes.

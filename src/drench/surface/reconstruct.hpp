@@ -24,11 +24,16 @@ struct ReconstructParams {
   // After marching cubes, test every fluid triangle near the cloth exactly against it and, where one
   // touches, reset that cube's inside nodes and extract again, until none touches. Needs contact_aware.
   bool guarantee = true;
+  // The field and marching cubes over the occupied blocks only (BlockField); off: the dense grid, the
+  // first implementation, kept to compare against (the same surface, slower).
+  bool sparse = true;
 };
 
 struct ReconstructStats {
   std::size_t particles = 0;
   std::size_t grid_nodes = 0;              // nodes of the (dense) grid
+  std::size_t blocks = 0;                  // occupied blocks (sparse)
+  std::size_t stored_nodes = 0;            // nodes the field stores: the grid's, or the blocks'
   std::size_t computed_nodes = 0;          // nodes with a particle within R
   std::size_t near_cloth_nodes = 0;        // nodes that paid for the contact steps
   std::size_t delta_reset_nodes = 0;       // Figure 2 (b)

@@ -72,19 +72,20 @@ CellList make_cells(std::span<const Vec3> particles, const NodeGrid& grid, doubl
   return cl;
 }
 
-}  // namespace
-
-std::vector<float> scalar_field(std::span<const Vec3> particles, const FieldParams& fp, const NodeGrid& grid,
-                                const ClothVisibility* cloth, double delta, FieldStats* stats) {
-  const double R = fp.support, R2 = R * R, inv_R2 = 1.0 / R2;
-  const double kernel_norm = 315.0 / (64.0 * M_PI * R * R * R);  // poly6: ∫ W = 1
-  auto kernel = [&](double d2) {
+// Zhu & Bridson's poly6 kernel of support R, normalised so that ∫ W = 1.
+struct Kernel {
+  double R, R2, inv_R2, norm;
+  explicit Kernel(double support)
+      : R(support), R2(support * support), inv_R2(1.0 / R2),
+        norm(315.0 / (64.0 * M_PI * support * support * support)) {}
+  double operator()(double d2) const {
     const double s = 1.0 - d2 * inv_R2;
-    return kernel_norm * s * s * s;
-  };
-  const CellList cl = make_cells(particles, grid, R);
+    return norm * s * s * s;
+  }
+};
 
-  // Onderik et al.: each particle's volume from its own number density.
+// Onderik et al.: each particle's volume from its own number density (in cell-list order).
+std::vector<double> particle_volumes(const CellList& cl, const Kernel& W) {
   std::vector<double> volume(cl.sorted.size());
 #pragma omp parallel for schedule(static)
   for (std::size_t p = 0; p < cl.sorted.size(); ++p) {
@@ -92,31 +93,200 @@ std::vector<float> scalar_field(std::span<const Vec3> particles, const FieldPara
     const Vec3 x = cl.sorted[p];
     cl.around(x, [&](uint32_t q) {
       const double d2 = (cl.sorted[q] - x).squaredNorm();
-      if (d2 < R2) n += kernel(d2);
+      if (d2 < W.R2) n += W(d2);
     });
     volume[p] = 1.0 / n;  // n >= W(0) > 0: the particle itself
   }
+  return volume;
+}
 
-  const bool contact = cloth != nullptr && !cloth->empty();
-  // Cells of the cell list whose box, grown by 2R, meets a cloth triangle's box: only nodes in them can have
-  // a cloth triangle within their reach R, so only they query the cloth's hash.
-  std::vector<char> cloth_cell;
-  if (contact) {
-    cloth_cell.assign(std::size_t(cl.cx) * std::size_t(cl.cy) * std::size_t(cl.cz), 0);
-    std::vector<uint32_t> hits;
-#pragma omp parallel for schedule(dynamic, 1) private(hits)
-    for (int k = 0; k < cl.cz; ++k)
-      for (int j = 0; j < cl.cy; ++j)
-        for (int i = 0; i < cl.cx; ++i) {
-          Aabb box;
-          box.add(cl.origin + cl.cell * Vec3(i, j, k));
-          box.add(cl.origin + cl.cell * Vec3(i + 1, j + 1, k + 1));
-          box.inflate(R * (1 + 1e-9));
-          cloth->near(box, hits);
-          cloth_cell[cl.index(i, j, k)] = !hits.empty();
-        }
+// What the particles within R of a node add up to: w = Σ V_i W, s = Σ V_i W x_i. Both paths add a node's
+// particles in cell-list order, so their sums agree bit for bit.
+struct NodeSums {
+  double w = 0;
+  Vec3 s = Vec3::Zero();
+  bool any = false;
+  void add(double vw, const Vec3& x) {
+    any = true;
+    w += vw;
+    s += vw * x;
   }
-  std::vector<float> phi(grid.size(), float(R));
+};
+
+// Everything the per-node steps read.
+struct FieldContext {
+  const CellList& cl;
+  const std::vector<double>& volume;
+  Kernel W;
+  const FieldParams& fp;
+  const ClothVisibility* cloth;
+  double delta;
+};
+
+// The paper's contact steps (§4, Figure 2) at node x, whose candidates (the cloth triangles whose boxes
+// meet its reach) are not empty. False when the node takes no part: within δ of the cloth (b), or nothing
+// left once the particles it does not see are taken back out of `sums` (a). With `view` (x's view of the
+// same candidates), each particle is tested only against the triangles whose boxes are no farther than it.
+bool contact_steps(const FieldContext& c, const Vec3& x, NodeSums& sums, std::span<const uint32_t> candidates,
+                   const ClothVisibility::NodeView* view, FieldStats& st) {
+  ++st.near_cloth_nodes;
+  if (view ? c.cloth->within(*view, c.delta) : c.cloth->distance(x, candidates) <= c.delta) {
+    ++st.delta_reset_nodes;
+    return false;
+  }
+  c.cl.around(x, [&](uint32_t q) {
+    const Vec3& xq = c.cl.sorted[q];
+    const double d2 = (xq - x).squaredNorm();
+    if (d2 >= c.W.R2) return;
+    ++st.tested_contributions;
+    if (!(view ? c.cloth->occluded(*view, xq, d2) : c.cloth->occluded(x, xq, candidates))) return;
+    ++st.occluded_contributions;
+    const double vw = c.volume[q] * c.W(d2);
+    sums.w -= vw;
+    sums.s -= vw * xq;
+  });
+  // w is about 1 in the bulk: what is left after taking every neighbour out is rounding.
+  return sums.w > 1e-9;
+}
+
+// phi at node x from its final sums; false when nothing is left (the node stays outside).
+bool node_phi(const FieldContext& c, const Vec3& x, const NodeSums& sums, float& phi, FieldStats& st) {
+  if (sums.w <= 0) return false;
+  ++st.computed_nodes;
+  const double value =
+      (x - sums.s / sums.w).norm() - c.fp.particle_radius * radius_decay(sums.w, c.fp.w_min, c.fp.w_max);
+  phi = float(std::min(value, c.W.R));
+  return true;
+}
+
+void add_stats(FieldStats& total, const FieldStats& local) {
+  total.computed_nodes += local.computed_nodes;
+  total.near_cloth_nodes += local.near_cloth_nodes;
+  total.delta_reset_nodes += local.delta_reset_nodes;
+  total.tested_contributions += local.tested_contributions;
+  total.occluded_contributions += local.occluded_contributions;
+}
+
+// The dense path's filter: the cells of the cell list whose box, grown by R, meets a cloth triangle's box;
+// only nodes in them can have a cloth triangle within their reach R, so only they query the cloth's hash.
+std::vector<char> cloth_cells(const CellList& cl, const ClothVisibility& cloth, double R) {
+  std::vector<char> near(std::size_t(cl.cx) * std::size_t(cl.cy) * std::size_t(cl.cz), 0);
+  std::vector<uint32_t> hits;
+#pragma omp parallel for schedule(dynamic, 1) private(hits)
+  for (int k = 0; k < cl.cz; ++k)
+    for (int j = 0; j < cl.cy; ++j)
+      for (int i = 0; i < cl.cx; ++i) {
+        Aabb box;
+        box.add(cl.origin + cl.cell * Vec3(i, j, k));
+        box.add(cl.origin + cl.cell * Vec3(i + 1, j + 1, k + 1));
+        box.inflate(R * (1 + 1e-9));
+        cloth.near(box, hits);
+        near[cl.index(i, j, k)] = !hits.empty();
+      }
+  return near;
+}
+
+// Per-thread scratch of the sparse path.
+struct BlockScratch {
+  std::vector<NodeSums> sums = std::vector<NodeSums>(BlockField::kNodes);
+  std::vector<uint32_t> block_candidates, row_candidates, candidates;
+  ClothVisibility::NodeView view;
+};
+
+// The plain sums of one block's nodes: every particle near the block is splatted onto the block's nodes
+// within R, particles in cell-list order, so each node adds its particles in the dense path's order.
+void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std::vector<NodeSums>& sums) {
+  const NodeGrid& g = f.grid;
+  const CellList& cl = c.cl;
+  const auto lo = f.lo(s), hi = f.hi(s);
+  std::fill(sums.begin(), sums.end(), NodeSums{});
+  const auto c0 = cl.cell_of(g.position(lo[0], lo[1], lo[2]) - Vec3::Constant(c.W.R));
+  const auto c1 = cl.cell_of(g.position(hi[0] - 1, hi[1] - 1, hi[2] - 1) + Vec3::Constant(c.W.R));
+  const double reach = c.W.R / g.cell + 1e-6;  // in cells, with room for rounding
+  for (int ck = c0[2]; ck <= c1[2]; ++ck)
+    for (int cj = c0[1]; cj <= c1[1]; ++cj) {
+      const std::size_t row = cl.index(0, cj, ck);
+      for (uint32_t q = cl.start[row + std::size_t(c0[0])]; q < cl.start[row + std::size_t(c1[0]) + 1]; ++q) {
+        const Vec3& xq = cl.sorted[q];
+        int n0[3], n1[3];
+        for (int a = 0; a < 3; ++a) {
+          const double u = (xq[a] - g.origin[a]) / g.cell;
+          n0[a] = std::max(lo[a], int(std::ceil(u - reach)));
+          n1[a] = std::min(hi[a] - 1, int(std::floor(u + reach)));
+        }
+        for (int k = n0[2]; k <= n1[2]; ++k)
+          for (int j = n0[1]; j <= n1[1]; ++j) {
+            const Vec3 first = g.position(n0[0], j, k);
+            // Rounding is monotone: dy² + dz² >= R² leaves every d² of the row >= R².
+            const double dy = xq[1] - first[1], dz = xq[2] - first[2];
+            if (dy * dy + dz * dz >= c.W.R2) continue;
+            for (int i = n0[0]; i <= n1[0]; ++i) {
+              const double d2 = (xq - g.position(i, j, k)).squaredNorm();
+              if (d2 >= c.W.R2) continue;
+              sums[std::size_t(BlockField::local(i - lo[0], j - lo[1], k - lo[2]))].add(c.volume[q] * c.W(d2), xq);
+            }
+          }
+      }
+    }
+}
+
+// One block of the sparse field: the plain sums, then the contact steps where a cloth triangle is within
+// reach of the block, then phi.
+void fill_block(const FieldContext& c, BlockField& f, std::size_t s, BlockScratch& b, FieldStats& st) {
+  const NodeGrid& g = f.grid;
+  const auto lo = f.lo(s), hi = f.hi(s);
+  splat_block(c, f, s, b.sums);
+  b.block_candidates.clear();
+  if (c.cloth) {
+    Aabb box;
+    box.add(g.position(lo[0], lo[1], lo[2]));
+    box.add(g.position(hi[0] - 1, hi[1] - 1, hi[2] - 1));
+    box.inflate(c.W.R * (1 + 1e-9));
+    c.cloth->near(box, b.block_candidates);
+  }
+  float* phi = f.phi.data() + s * BlockField::kNodes;
+  for (int k = lo[2]; k < hi[2]; ++k)
+    for (int j = lo[1]; j < hi[1]; ++j) {
+      // The cloth near this row of nodes, then near each node: the same set as the hash gives the node.
+      b.row_candidates.clear();
+      if (!b.block_candidates.empty()) {
+        Aabb row;
+        row.add(g.position(lo[0], j, k));
+        row.add(g.position(hi[0] - 1, j, k));
+        row.inflate(c.W.R * (1 + 1e-9));
+        c.cloth->near(row, b.block_candidates, b.row_candidates);
+      }
+      for (int i = lo[0]; i < hi[0]; ++i) {
+        const int n = BlockField::local(i - lo[0], j - lo[1], k - lo[2]);
+        NodeSums& sums = b.sums[std::size_t(n)];
+        if (!sums.any) continue;
+        const Vec3 x = g.position(i, j, k);
+        if (!b.row_candidates.empty()) {
+          Aabb reach;
+          reach.add(x);
+          reach.inflate(c.W.R);
+          c.cloth->near(reach, b.row_candidates, b.candidates);
+          if (!b.candidates.empty()) {
+            c.cloth->view(x, b.candidates, b.view);
+            if (!contact_steps(c, x, sums, b.candidates, &b.view, st)) continue;
+          }
+        }
+        node_phi(c, x, sums, phi[n], st);
+      }
+    }
+}
+
+}  // namespace
+
+std::vector<float> scalar_field(std::span<const Vec3> particles, const FieldParams& fp, const NodeGrid& grid,
+                                const ClothVisibility* cloth, double delta, FieldStats* stats) {
+  const CellList cl = make_cells(particles, grid, fp.support);
+  const Kernel W(fp.support);
+  const std::vector<double> volume = particle_volumes(cl, W);
+  const bool contact = cloth != nullptr && !cloth->empty();
+  const FieldContext c{cl, volume, W, fp, contact ? cloth : nullptr, delta};
+  const std::vector<char> cloth_cell = contact ? cloth_cells(cl, *cloth, W.R) : std::vector<char>{};
+  std::vector<float> phi(grid.size(), float(W.R));
   FieldStats total;
 #pragma omp parallel
   {
@@ -127,67 +297,51 @@ std::vector<float> scalar_field(std::span<const Vec3> particles, const FieldPara
       for (int j = 0; j < grid.ny; ++j)
         for (int i = 0; i < grid.nx; ++i) {
           const Vec3 x = grid.position(i, j, k);
-          double w = 0;
-          Vec3 s = Vec3::Zero();
-          bool any = false;
+          NodeSums sums;
           cl.around(x, [&](uint32_t q) {
             const double d2 = (cl.sorted[q] - x).squaredNorm();
-            if (d2 >= R2) return;
-            any = true;
-            const double vw = volume[q] * kernel(d2);
-            w += vw;
-            s += vw * cl.sorted[q];
+            if (d2 < W.R2) sums.add(volume[q] * W(d2), cl.sorted[q]);
           });
-          if (!any) continue;
-          bool maybe_near = contact;
+          if (!sums.any) continue;
           if (contact) {
             const auto cc = cl.cell_of(x);
-            maybe_near = cloth_cell[cl.index(cc[0], cc[1], cc[2])] != 0;
-          }
-          if (maybe_near) {
-            // Only nodes whose reach R meets a cloth triangle's box can have a hidden particle.
-            Aabb reach;
-            reach.add(x);
-            reach.inflate(R);
-            cloth->near(reach, candidates);
-            if (!candidates.empty()) {
-              ++local.near_cloth_nodes;
-              // Figure 2 (b): a node within δ of the cloth does not take part.
-              if (cloth->distance(x, candidates) <= delta) {
-                ++local.delta_reset_nodes;
-                continue;
-              }
-              // Figure 2 (a): particles the node does not see do not contribute; take them back out.
-              cl.around(x, [&](uint32_t q) {
-                const double d2 = (cl.sorted[q] - x).squaredNorm();
-                if (d2 >= R2) return;
-                ++local.tested_contributions;
-                if (!cloth->occluded(x, cl.sorted[q], candidates)) return;
-                ++local.occluded_contributions;
-                const double vw = volume[q] * kernel(d2);
-                w -= vw;
-                s -= vw * cl.sorted[q];
-              });
-              // w is about 1 in the bulk: what is left after taking every neighbour out is rounding.
-              if (w <= 1e-9) continue;
+            if (cloth_cell[cl.index(cc[0], cc[1], cc[2])]) {
+              Aabb reach;
+              reach.add(x);
+              reach.inflate(W.R);
+              cloth->near(reach, candidates);
+              if (!candidates.empty() && !contact_steps(c, x, sums, candidates, nullptr, local)) continue;
             }
           }
-          if (w <= 0) continue;
-          ++local.computed_nodes;
-          const double value = (x - s / w).norm() - fp.particle_radius * radius_decay(w, fp.w_min, fp.w_max);
-          phi[grid.index(i, j, k)] = float(std::min(value, R));
+          node_phi(c, x, sums, phi[grid.index(i, j, k)], local);
         }
 #pragma omp critical
-    {
-      total.computed_nodes += local.computed_nodes;
-      total.near_cloth_nodes += local.near_cloth_nodes;
-      total.delta_reset_nodes += local.delta_reset_nodes;
-      total.tested_contributions += local.tested_contributions;
-      total.occluded_contributions += local.occluded_contributions;
-    }
+    add_stats(total, local);
   }
   if (stats) *stats = total;
   return phi;
+}
+
+BlockField scalar_field_sparse(std::span<const Vec3> particles, const FieldParams& fp, const NodeGrid& grid,
+                               const ClothVisibility* cloth, double delta, FieldStats* stats) {
+  BlockField f = occupied_blocks(grid, particles, fp.support, float(fp.support));
+  const CellList cl = make_cells(particles, grid, fp.support);
+  const Kernel W(fp.support);
+  const std::vector<double> volume = particle_volumes(cl, W);
+  const FieldContext c{cl, volume, W, fp, cloth != nullptr && !cloth->empty() ? cloth : nullptr, delta};
+  const std::ptrdiff_t blocks = std::ptrdiff_t(f.blocks.size());
+  FieldStats total;
+#pragma omp parallel
+  {
+    FieldStats local;
+    BlockScratch scratch;
+#pragma omp for schedule(dynamic, 1) nowait
+    for (std::ptrdiff_t s = 0; s < blocks; ++s) fill_block(c, f, std::size_t(s), scratch, local);
+#pragma omp critical
+    add_stats(total, local);
+  }
+  if (stats) *stats = total;
+  return f;
 }
 
 }  // namespace drench

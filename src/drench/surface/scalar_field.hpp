@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "drench/geometry/vec.hpp"
+#include "drench/surface/block_field.hpp"
 #include "drench/surface/grid.hpp"
 #include "drench/surface/visibility.hpp"
 
@@ -43,6 +44,15 @@ struct FieldStats {
 std::vector<float> scalar_field(std::span<const Vec3> particles, const FieldParams& params,
                                 const NodeGrid& grid, const ClothVisibility* cloth, double delta,
                                 FieldStats* stats = nullptr);
+
+// The same field over the occupied blocks only (`occupied_blocks` with reach R): at every node of an
+// occupied block bitwise the value `scalar_field` gives it, +R everywhere else (where `scalar_field` gives +R
+// too). Each block gathers the particles of the cell list near it and splats them onto its nodes; the
+// visibility test runs only in blocks whose reach meets a cloth triangle's box, and there a particle is
+// tested only against the triangles no farther from the node than the particle. Parallel over blocks
+// (OpenMP); the result does not depend on the thread count.
+BlockField scalar_field_sparse(std::span<const Vec3> particles, const FieldParams& params, const NodeGrid& grid,
+                               const ClothVisibility* cloth, double delta, FieldStats* stats = nullptr);
 
 // Onderik et al.'s radius decay (see FieldParams).
 inline double radius_decay(double w, double w_min, double w_max) {

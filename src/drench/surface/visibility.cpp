@@ -1,5 +1,6 @@
 #include "drench/surface/visibility.hpp"
 
+#include <algorithm>
 #include <stdexcept>
 #include <string>
 
@@ -58,26 +59,113 @@ void ClothVisibility::near(const Aabb& box, std::vector<uint32_t>& out) const {
   hash_.query(box, [&](uint32_t id) { out.push_back(id); });
 }
 
+namespace {
+// Aabb::overlaps, axis by axis with an early exit: most boxes of a row's list miss a node's box along x.
+bool overlap(const Aabb& a, const Aabb& b) {
+  return a.lo[0] <= b.hi[0] && b.lo[0] <= a.hi[0] && a.lo[1] <= b.hi[1] && b.lo[1] <= a.hi[1] &&
+         a.lo[2] <= b.hi[2] && b.lo[2] <= a.hi[2];
+}
+}  // namespace
+
+void ClothVisibility::near(const Aabb& box, std::span<const uint32_t> from, std::vector<uint32_t>& out) const {
+  out.clear();
+  for (uint32_t f : from)
+    if (overlap(boxes_[f], box)) out.push_back(f);
+}
+
+void ClothVisibility::view(const Vec3& x, std::span<const uint32_t> candidates, NodeView& v) const {
+  v.node = x;
+  v.triangles.assign(candidates.begin(), candidates.end());
+  v.bound2.resize(candidates.size());
+  v.side.resize(candidates.size());
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const Aabb& b = boxes_[candidates[k]];
+    const Vec3 out = (b.lo - x).cwiseMax(x - b.hi).cwiseMax(0.0);
+    v.bound2[k] = out.squaredNorm();
+  }
+  for (std::size_t k = 0; k < candidates.size(); ++k) {
+    const Plane& pl = planes_[v.triangles[k]];
+    v.side[k] = pl.normal.dot(x - pl.origin);
+  }
+  set_slab(v);
+}
+
+void ClothVisibility::set_slab(NodeView& v) const {
+  constexpr double inf = std::numeric_limits<double>::infinity();
+  v.above = inf;
+  v.below = -inf;
+  if (v.triangles.empty()) return;
+  // Across the nearest triangle's plane: where the cloth within reach is about flat, the slab is thin.
+  const std::size_t nearest = std::size_t(std::min_element(v.bound2.begin(), v.bound2.end()) - v.bound2.begin());
+  const Vec3& normal = planes_[v.triangles[nearest]].normal;
+  const double length = normal.norm();
+  if (!(length > 0)) return;
+  v.axis = normal / length;
+  // The candidates' boxes projected on the axis: they hold the triangles.
+  double lo = inf, hi = -inf, scale = 0;
+  const Vec3 spread = v.axis.cwiseAbs();
+  for (uint32_t f : v.triangles) {
+    const Aabb& b = boxes_[f];
+    const double mid = 0.5 * v.axis.dot(b.lo + b.hi), half = 0.5 * spread.dot(b.hi - b.lo);
+    lo = std::min(lo, mid - half);
+    hi = std::max(hi, mid + half);
+    scale = std::max({scale, b.lo.cwiseAbs().maxCoeff(), b.hi.cwiseAbs().maxCoeff()});
+  }
+  // Far above the rounding of a dot product of coordinates this large.
+  const double margin = 1e-12 * (1 + scale + v.node.cwiseAbs().maxCoeff());
+  const double t = v.axis.dot(v.node);
+  if (t > hi + 2 * margin) v.above = hi + margin;
+  if (t < lo - 2 * margin) v.below = lo - margin;
+}
+
+bool ClothVisibility::occluded(const NodeView& v, const Vec3& particle, double d2) const {
+  // The segment stays on the node's side of the slab that holds every candidate.
+  if (v.axis.dot(particle) > v.above || v.axis.dot(particle) < v.below) return false;
+  // A margin far above the rounding of either squared distance: the cut never drops a triangle that hides.
+  const double reach2 = d2 * (1 + 1e-6) + 1e-24;
+  const Aabb seg = swept_box(v.node, particle);
+  for (std::size_t k = 0; k < v.triangles.size(); ++k) {
+    // What is left is mostly segments across the cloth: the box test rejects more than the plane test.
+    if (v.bound2[k] > reach2 || !overlap(boxes_[v.triangles[k]], seg)) continue;
+    if (hides(v.triangles[k], v.side[k], v.node, particle, seg)) return true;
+  }
+  return false;
+}
+
+bool ClothVisibility::within(const NodeView& v, double delta) const {
+  const double reach2 = delta * delta * (1 + 1e-6);
+  for (std::size_t k = 0; k < v.triangles.size(); ++k) {
+    if (v.bound2[k] > reach2) continue;
+    const Tri& t = triangles_[v.triangles[k]];
+    if (closest_point_on_triangle(v.node, vertices_[std::size_t(t[0])], vertices_[std::size_t(t[1])],
+                                  vertices_[std::size_t(t[2])])
+            .distance <= delta)
+      return true;
+  }
+  return false;
+}
+
+bool ClothVisibility::hides(uint32_t f, double sn, const Vec3& node, const Vec3& particle, const Aabb& seg) const {
+  // Cheap and conservative first: both ends certainly on one side of the triangle's plane.
+  const Plane& pl = planes_[f];
+  const double sp = pl.normal.dot(particle - pl.origin);
+  if ((sn > pl.tolerance && sp > pl.tolerance) || (sn < -pl.tolerance && sp < -pl.tolerance)) return false;
+  if (!boxes_[f].overlaps(seg)) return false;
+  const Tri& t = triangles_[f];
+  const int certain = certain_answer(node, particle, vertices_[std::size_t(t[0])], vertices_[std::size_t(t[1])],
+                                     vertices_[std::size_t(t[2])]);
+  if (certain < 0) return false;
+  const bool crosses = (sn > pl.tolerance && sp < -pl.tolerance) || (sn < -pl.tolerance && sp > pl.tolerance);
+  if (certain > 0 && crosses) return true;
+  return segment_intersects_triangle(node, particle, vertices_[std::size_t(t[0])], vertices_[std::size_t(t[1])],
+                                     vertices_[std::size_t(t[2])]);
+}
+
 bool ClothVisibility::occluded(const Vec3& node, const Vec3& particle,
                                std::span<const uint32_t> candidates) const {
   const Aabb seg = swept_box(node, particle);
-  for (uint32_t f : candidates) {
-    // Cheap and conservative first: both ends certainly on one side of the triangle's plane.
-    const Plane& pl = planes_[f];
-    const double sn = pl.normal.dot(node - pl.origin), sp = pl.normal.dot(particle - pl.origin);
-    if ((sn > pl.tolerance && sp > pl.tolerance) || (sn < -pl.tolerance && sp < -pl.tolerance)) continue;
-    if (!boxes_[f].overlaps(seg)) continue;
-    const Tri& t = triangles_[f];
-    const int certain = certain_answer(node, particle, vertices_[std::size_t(t[0])],
-                                       vertices_[std::size_t(t[1])], vertices_[std::size_t(t[2])]);
-    if (certain < 0) continue;
-    const bool crosses =
-        (sn > pl.tolerance && sp < -pl.tolerance) || (sn < -pl.tolerance && sp > pl.tolerance);
-    if (certain > 0 && crosses) return true;
-    if (segment_intersects_triangle(node, particle, vertices_[std::size_t(t[0])],
-                                    vertices_[std::size_t(t[1])], vertices_[std::size_t(t[2])]))
-      return true;
-  }
+  for (uint32_t f : candidates)
+    if (hides(f, planes_[f].normal.dot(node - planes_[f].origin), node, particle, seg)) return true;
   return false;
 }
 

@@ -92,6 +92,7 @@ nlohmann::json stats_json(const Reconstruction& rec, bool contact_aware) {
           {"repair_passes", s.repair_passes},
           {"repair_reset_nodes", s.repair_reset_nodes},
           {"seconds", s.seconds_total},
+          {"cpu_seconds", s.cpu_seconds},
           {"seconds_field", s.seconds_field},
           {"seconds_marching", s.seconds_marching},
           {"seconds_repair", s.seconds_repair}};

@@ -2,6 +2,7 @@
 
 #include <algorithm>
 #include <chrono>
+#include <ctime>
 #include <cmath>
 #include <stdexcept>
 #include <string>
@@ -118,6 +119,7 @@ std::vector<std::size_t> touching_cubes(const SurfaceMesh& mesh, const std::vect
 Reconstruction reconstruct(std::span<const Vec3> particles, const ReconstructParams& p,
                            std::span<const Vec3> cloth_vertices, std::span<const Tri> cloth_triangles) {
   const auto t0 = Clock::now();
+  const std::clock_t cpu0 = std::clock();
   require(p.particle_radius > 0 && std::isfinite(p.particle_radius), "particle radius must be > 0",
           p.particle_radius);
   require(p.smoothing_length > 0 && std::isfinite(p.smoothing_length), "smoothing length must be > 0",
@@ -137,6 +139,7 @@ Reconstruction reconstruct(std::span<const Vec3> particles, const ReconstructPar
   st.grid_nodes = grid.size();
   if (grid.size() == 0) {
     st.seconds_total = since(t0);
+    st.cpu_seconds = double(std::clock() - cpu0) / CLOCKS_PER_SEC;
     return out;
   }
 
@@ -213,6 +216,7 @@ Reconstruction reconstruct(std::span<const Vec3> particles, const ReconstructPar
     st.seconds_repair = since(t);
   }
   st.seconds_total = since(t0);
+  st.cpu_seconds = double(std::clock() - cpu0) / CLOCKS_PER_SEC;
   return out;
 }
 

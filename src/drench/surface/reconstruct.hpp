@@ -44,6 +44,7 @@ struct ReconstructStats {
   std::size_t touching_triangles =
       0;  // fluid triangles still touching the cloth at the end (0 with guarantee)
   double seconds_field = 0, seconds_marching = 0, seconds_repair = 0, seconds_total = 0;
+  double cpu_seconds = 0;  // processor time of the whole process over the call, all threads (std::clock)
 };
 
 struct Reconstruction {

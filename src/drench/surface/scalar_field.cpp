@@ -128,7 +128,7 @@ struct FieldContext {
 // left once the particles it does not see are taken back out of `sums` (a). With `view` (x's view of the
 // same candidates), each particle is tested only against the triangles whose boxes are no farther than it.
 bool contact_steps(const FieldContext& c, const Vec3& x, NodeSums& sums, std::span<const uint32_t> candidates,
-                   const ClothVisibility::NodeView* view, FieldStats& st) {
+                   ClothVisibility::NodeView* view, FieldStats& st) {
   ++st.near_cloth_nodes;
   if (view ? c.cloth->within(*view, c.delta) : c.cloth->distance(x, candidates) <= c.delta) {
     ++st.delta_reset_nodes;

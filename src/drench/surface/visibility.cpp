@@ -77,16 +77,12 @@ void ClothVisibility::view(const Vec3& x, std::span<const uint32_t> candidates, 
   v.node = x;
   v.triangles.assign(candidates.begin(), candidates.end());
   v.bound2.resize(candidates.size());
-  v.side.resize(candidates.size());
   for (std::size_t k = 0; k < candidates.size(); ++k) {
     const Aabb& b = boxes_[candidates[k]];
     const Vec3 out = (b.lo - x).cwiseMax(x - b.hi).cwiseMax(0.0);
     v.bound2[k] = out.squaredNorm();
   }
-  for (std::size_t k = 0; k < candidates.size(); ++k) {
-    const Plane& pl = planes_[v.triangles[k]];
-    v.side[k] = pl.normal.dot(x - pl.origin);
-  }
+  v.last_hit = 0;
   set_slab(v);
 }
 
@@ -118,17 +114,25 @@ void ClothVisibility::set_slab(NodeView& v) const {
   if (t < lo - 2 * margin) v.below = lo - margin;
 }
 
-bool ClothVisibility::occluded(const NodeView& v, const Vec3& particle, double d2) const {
+bool ClothVisibility::occluded(NodeView& v, const Vec3& particle, double d2) const {
   // The segment stays on the node's side of the slab that holds every candidate.
   if (v.axis.dot(particle) > v.above || v.axis.dot(particle) < v.below) return false;
   // A margin far above the rounding of either squared distance: the cut never drops a triangle that hides.
   const double reach2 = d2 * (1 + 1e-6) + 1e-24;
   const Aabb seg = swept_box(v.node, particle);
-  for (std::size_t k = 0; k < v.triangles.size(); ++k) {
+  auto hit = [&](std::size_t k) {
+    const uint32_t f = v.triangles[k];
     // What is left is mostly segments across the cloth: the box test rejects more than the plane test.
-    if (v.bound2[k] > reach2 || !overlap(boxes_[v.triangles[k]], seg)) continue;
-    if (hides(v.triangles[k], v.side[k], v.node, particle, seg)) return true;
-  }
+    if (v.bound2[k] > reach2 || !overlap(boxes_[f], seg)) return false;
+    return hides(f, planes_[f].normal.dot(v.node - planes_[f].origin), v.node, particle, seg);
+  };
+  // Neighbouring particles behind the cloth are mostly hidden by the same triangle: try it first.
+  if (v.last_hit < v.triangles.size() && hit(v.last_hit)) return true;
+  for (std::size_t k = 0; k < v.triangles.size(); ++k)
+    if (k != v.last_hit && hit(k)) {
+      v.last_hit = k;
+      return true;
+    }
   return false;
 }
 

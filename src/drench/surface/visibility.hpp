@@ -31,12 +31,12 @@ class ClothVisibility {
   bool occluded(const Vec3& node, const Vec3& particle, std::span<const uint32_t> candidates) const;
 
   // One node's view of its candidate triangles, for many visibility tests from that node: the distance of
-  // each candidate's box from the node (a lower bound of its distance) and the node's offset from its plane.
+  // each candidate's box from the node (a lower bound of its distance) and a slab that holds them all.
   struct NodeView {
     Vec3 node;
     std::vector<uint32_t> triangles;
     std::vector<double> bound2;  // squared distance from the node to each triangle's box
-    std::vector<double> side;    // n . (node - x0) of each triangle's plane
+    std::size_t last_hit = 0;    // the candidate that hid the last hidden particle
     // Every candidate's vertices have axis . v in [below, above] (margins included) and the node lies
     // outside that slab: a particle on the node's side of it is seen without a test. Both infinite when
     // the node lies inside the slab.
@@ -47,7 +47,7 @@ class ClothVisibility {
   void view(const Vec3& x, std::span<const uint32_t> candidates, NodeView& view) const;
   // occluded(view.node, particle, candidates) for the particle at squared distance d2 from the node: only
   // the triangles whose boxes lie within sqrt(d2) are tested (a segment cannot reach a farther one).
-  bool occluded(const NodeView& view, const Vec3& particle, double d2) const;
+  bool occluded(NodeView& view, const Vec3& particle, double d2) const;
   // distance(view.node, candidates) <= delta, computing exact distances only for the boxes within delta.
   bool within(const NodeView& view, double delta) const;
 

@@ -8,8 +8,13 @@
 #   bench/surface.sh                      everything (about 15 minutes on 2 cores)
 #   PARTICLES="15000" REPS=1 bench/surface.sh   a subset
 # REPS (default 3): runs per frame and mode, the fastest counts. THREADS (default: all cores) sets
-# OMP_NUM_THREADS; the scaling table also runs 1 thread. CALLGRIND=0 skips the instruction counts
-# (valgrind --tool=callgrind, 1 thread, one 15K frame). Needs BIN (default build/bin/drench).
+# OMP_NUM_THREADS; the scaling table also runs 1 thread. FRAMES (default "00000 ... 00005" for the first
+# size, "00001 00003 00005" for the others). SDIR keeps the generated scenes (reused when present).
+# CALLGRIND=0 skips the instruction counts (valgrind --tool=callgrind, 1 thread, one frame of the first
+# size). Needs BIN (default build/bin/drench).
+# Cost per particle is given twice: from processor time (`cpu_seconds`, std::clock over the call, with
+# OMP_WAIT_POLICY=passive so that waiting threads do not spin), which a busy machine hardly changes, and
+# from wall-clock time x threads, which it does.
 set -euo pipefail
 cd "$(dirname "$0")/.."
 bin=${BIN:-build/bin/drench}
@@ -17,18 +22,20 @@ reps=${REPS:-3}
 threads=${THREADS:-$(nproc)}
 counts=${PARTICLES:-15000 60000 240000}
 callgrind=${CALLGRIND:-1}
-work=$(mktemp -d)
-trap 'rm -rf "$work"' EXIT
+tmp=$(mktemp -d)
+trap 'rm -rf "$tmp"' EXIT
+work=${SDIR:-$tmp}
+export OMP_WAIT_POLICY=passive
 mkdir -p bench/results
 out=bench/results/surface.md
 
-# reconstruct N FRAME THREADS OPTIONS... -> "seconds triangles intersections particles"
+# reconstruct N FRAME THREADS OPTIONS... -> "cpu_seconds triangles intersections particles seconds"
 reconstruct() {
   local n=$1 f=$2 t=$3
   shift 3
-  OMP_NUM_THREADS=$t "$bin" reconstruct "$work/$n/frames/water_$f.vtk" -o "$work/s.obj" -r 0.0025 -c 1.6 -l 2 \
+  OMP_NUM_THREADS=$t "$bin" reconstruct "$work/$n/frames/water_$f.vtk" -o "$tmp/s.obj" -r 0.0025 -c 1.6 -l 2 \
     --cloth "$work/$n/frames/cloth_$f.obj" "$@" --json |
-    python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["seconds"], d["triangles"], d["intersections"], d["particles"])'
+    python3 -c 'import json,sys; d=json.load(sys.stdin); print(d["cpu_seconds"], d["triangles"], d["intersections"], d["particles"], d["seconds"])'
 }
 best() {  # N FRAME THREADS OPTIONS... -> the fastest of REPS runs
   local b="" line
@@ -38,58 +45,65 @@ best() {  # N FRAME THREADS OPTIONS... -> the fastest of REPS runs
   done
   echo "$b"
 }
-frames_of() { ls "$work/$1/frames" | sed -n 's/^water_\([0-9]*\)\.vtk$/\1/p'; }
+first=$(echo "$counts" | cut -d' ' -f1)
+frames_of() {
+  if [ -n "${FRAMES:-}" ]; then echo "$FRAMES"
+  elif [ "$1" = "$first" ]; then echo 00000 00001 00002 00003 00004 00005
+  else echo 00001 00003 00005; fi
+}
 
 for n in $counts; do
-  "$bin" bench-coupling --particles "$n" --faces 6300 --windows 200 --frame-every 40 --out "$work/$n" > /dev/null
+  [ -f "$work/$n/frames/water_00005.vtk" ] ||
+    "$bin" bench-coupling --particles "$n" --faces 6300 --windows 200 --frame-every 40 --out "$work/$n" > /dev/null
 done
 
 {
   echo "Machine: $(nproc) cores, $(grep -m1 'model name' /proc/cpuinfo | cut -d: -f2 | sed 's/^ //'); OMP_NUM_THREADS=$threads; fastest of $reps runs; load average at start: $(cut -d' ' -f1-3 /proc/loadavg)."
-  echo "Scene: \`drench bench-coupling --particles N --faces 6300 --windows 200 --frame-every 40\` (particles raining onto a sagging sheet, h = 0.001). Reconstruction: r = 0.0025, cell 0.004 (-c 1.6), support 0.01 (-l 2), δ = half a cell. core·µs/particle = seconds × threads / particles, of \`reconstruct\` alone (no file I/O)."
+  echo "Scene: \`drench bench-coupling --particles N --faces 6300 --windows 200 --frame-every 40\` (particles raining onto a sagging sheet, h = 0.001). Reconstruction: r = 0.0025, cell 0.004 (-c 1.6), support 0.01 (-l 2), δ = half a cell. Times are of \`reconstruct\` alone (no file I/O, no intersection count)."
   echo
-  echo "| particles | frame | cloth faces | triangles plain / aware | core·µs/particle plain dense → sparse | core·µs/particle aware dense → sparse | aware / plain sparse | same surface plain / aware | intersections plain / aware dense / aware sparse |"
+  echo "core·µs/particle from processor time (wall-clock × threads in brackets), dense → sparse. Same surface: the sparse path's triangle count equals the dense one's (tests/unit/test_surface_sparse.cpp checks that the triangles are the same)."
+  echo
+  echo "| particles | frame | cloth faces | triangles plain / aware | plain dense → sparse | aware dense → sparse | aware / plain, sparse | same surface plain / aware | intersections plain / aware dense / aware sparse |"
   echo "|---|---|---|---|---|---|---|---|---|"
   for n in $counts; do
     for f in $(frames_of "$n"); do
-      read -r tdp ndp _ k < <(best "$n" "$f" "$threads" --no-contact --dense)
-      read -r tsp nsp ip _ < <(best "$n" "$f" "$threads" --no-contact)
-      read -r tda nda ida _ < <(best "$n" "$f" "$threads" --dense)
-      read -r tsa nsa isa _ < <(best "$n" "$f" "$threads")
+      read -r cdp ndp _ k wdp < <(best "$n" "$f" "$threads" --no-contact --dense)
+      read -r csp nsp ip _ wsp < <(best "$n" "$f" "$threads" --no-contact)
+      read -r cda nda ida _ wda < <(best "$n" "$f" "$threads" --dense)
+      read -r csa nsa isa _ wsa < <(best "$n" "$f" "$threads")
       faces=$(grep -c '^f ' "$work/$n/frames/cloth_$f.obj")
-      python3 - "$n" "$f" "$faces" "$k" "$threads" "$tdp $tsp $tda $tsa" "$ndp $nsp $nda $nsa" "$ip $ida $isa" <<'PY'
+      python3 - "$n" "$f" "$faces" "$k" "$threads" "$cdp $csp $cda $csa" "$wdp $wsp $wda $wsa" "$ndp $nsp $nda $nsa" "$ip $ida $isa" <<'PY'
 import sys
-n, f, faces, k, th, t, tri, inter = sys.argv[1:]
+n, f, faces, k, th, cpu, wall, tri, inter = sys.argv[1:]
 k, th = int(k), int(th)
-tdp, tsp, tda, tsa = map(float, t.split())
+cdp, csp, cda, csa = map(float, cpu.split())
+wdp, wsp, wda, wsa = map(float, wall.split())
 ndp, nsp, nda, nsa = tri.split()
 ip, ida, isa = inter.split()
-us = lambda s: f"{s * th / k * 1e6:.2f}" if k else "-"
+us = lambda c, w: f"{c / k * 1e6:.2f} ({w * th / k * 1e6:.1f})" if k else "-"
 same = lambda a, b: "yes" if a == b else f"no ({a} / {b})"
-print(f"| {n} | {f} | {faces} | {nsp} / {nsa} | {us(tdp)} → {us(tsp)} | {us(tda)} → {us(tsa)} | "
-      f"{tsa / tsp:.2f} | {same(ndp, nsp)} / {same(nda, nsa)} | {ip} / {ida} / {isa} |")
+print(f"| {n} | {f} | {faces} | {nsp} / {nsa} | {us(cdp, wdp)} → {us(csp, wsp)} | {us(cda, wda)} → {us(csa, wsa)} | "
+      f"{csa / csp:.2f} ({wsa / wsp:.2f}) | {same(ndp, nsp)} / {same(nda, nsa)} | {ip} / {ida} / {isa} |")
 PY
     done
   done
   echo
-  echo "Threads (sparse, the middle frame of each size): core·µs/particle at 1 and $threads threads, and the speed-up."
+  echo "Threads (sparse, frame 00003): wall-clock seconds at 1 and $threads threads, and the speed-up (a busy machine makes it smaller)."
   echo
-  echo "| particles | frame | plain 1 thread | plain $threads threads | speed-up | aware 1 thread | aware $threads threads | speed-up |"
-  echo "|---|---|---|---|---|---|---|---|"
+  echo "| particles | plain 1 thread | plain $threads threads | speed-up | aware 1 thread | aware $threads threads | speed-up |"
+  echo "|---|---|---|---|---|---|---|"
   for n in $counts; do
-    f=$(frames_of "$n" | sed -n 4p)
-    read -r p1 _ _ k < <(best "$n" "$f" 1 --no-contact)
-    read -r pn _ _ _ < <(best "$n" "$f" "$threads" --no-contact)
-    read -r a1 _ _ _ < <(best "$n" "$f" 1)
-    read -r an _ _ _ < <(best "$n" "$f" "$threads")
+    read -r _ _ _ _ p1 < <(best "$n" 00003 1 --no-contact)
+    read -r _ _ _ _ pn < <(best "$n" 00003 "$threads" --no-contact)
+    read -r _ _ _ _ a1 < <(best "$n" 00003 1)
+    read -r _ _ _ _ an < <(best "$n" 00003 "$threads")
     python3 -c "
-p1, pn, a1, an, k, th = $p1, $pn, $a1, $an, $k, $threads
-us = lambda s, t: f'{s * t / k * 1e6:.2f}'
-print(f'| $n | $f | {us(p1, 1)} | {us(pn, th)} | {p1 / pn:.2f} | {us(a1, 1)} | {us(an, th)} | {a1 / an:.2f} |')"
+p1, pn, a1, an = $p1, $pn, $a1, $an
+print(f'| $n | {p1:.3f} | {pn:.3f} | {p1 / pn:.2f} | {a1:.3f} | {an:.3f} | {a1 / an:.2f} |')"
   done
   if [ "$callgrind" = 1 ] && command -v valgrind > /dev/null; then
     n=$(echo "$counts" | cut -d' ' -f1)
-    f=$(frames_of "$n" | sed -n 4p)
+    f=00003
     echo
     echo "Instructions (valgrind --tool=callgrind, 1 thread, $n particles, frame $f; whole \`drench reconstruct\` process, file I/O and the intersection count included), per particle:"
     echo
@@ -101,7 +115,7 @@ print(f'| $n | $f | {us(p1, 1)} | {us(pn, th)} | {p1 / pn:.2f} | {us(a1, 1)} | {
       ir=()
       for path in --dense ""; do
         OMP_NUM_THREADS=1 valgrind --tool=callgrind --callgrind-out-file="$work/cg.out" "$bin" reconstruct \
-          "$work/$n/frames/water_$f.vtk" -o "$work/s.obj" -r 0.0025 -c 1.6 -l 2 \
+          "$work/$n/frames/water_$f.vtk" -o "$tmp/s.obj" -r 0.0025 -c 1.6 -l 2 \
           --cloth "$work/$n/frames/cloth_$f.obj" $opt $path --json > /dev/null 2>&1
         ir+=("$(callgrind_annotate "$work/cg.out" 2> /dev/null | sed -n 's/^\([0-9,]*\) .*PROGRAM TOTALS.*/\1/p' | tr -d ,)")
       done

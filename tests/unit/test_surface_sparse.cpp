@@ -19,7 +19,9 @@ namespace {
 
 constexpr double kRadius = 0.0025, kSpacing = 0.005, kGap = 0.001;
 
-double sag(double x, double z) { return -0.02 * (1 - 100 * x * x) * (1 - 100 * z * z); }
+double sag(double x, double z) {
+  return -0.02 * (1 - 100 * x * x) * (1 - 100 * z * z);
+}
 
 struct Frame {
   std::vector<Vec3> particles;

@@ -72,7 +72,7 @@ int main(int argc, char** argv) {
   rec->add_flag("--no-guarantee", ro.no_guarantee,
                 "skip the exact check-and-repair pass after marching cubes (the paper's two steps only)");
   rec->add_flag("--dense", ro.dense,
-                "field and marching cubes over the whole grid (the first implementation; the same surface, slower)");
+                "field and marching cubes over the whole grid (the first implementation, to compare)");
   rec->add_flag("--json", ro.json, "print statistics as JSON");
   rec->add_option("--section-png", ro.section_png,
                   "also write a cross-section picture, plain | contact-aware");

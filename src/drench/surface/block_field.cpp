@@ -7,7 +7,8 @@ namespace drench {
 
 std::array<int, 3> BlockField::hi(std::size_t s) const {
   const std::array<int, 3> l = lo(s);
-  return {std::min(l[0] + kBlock, grid.nx), std::min(l[1] + kBlock, grid.ny), std::min(l[2] + kBlock, grid.nz)};
+  return {std::min(l[0] + kBlock, grid.nx), std::min(l[1] + kBlock, grid.ny),
+          std::min(l[2] + kBlock, grid.nz)};
 }
 
 std::vector<float> BlockField::dense() const {
@@ -22,7 +23,8 @@ std::vector<float> BlockField::dense() const {
   return out;
 }
 
-BlockField occupied_blocks(const NodeGrid& grid, std::span<const Vec3> particles, double reach, float outside) {
+BlockField occupied_blocks(const NodeGrid& grid, std::span<const Vec3> particles, double reach,
+                           float outside) {
   BlockField f;
   f.grid = grid;
   f.outside = outside;
@@ -44,7 +46,8 @@ BlockField occupied_blocks(const NodeGrid& grid, std::span<const Vec3> particles
     for (int c = lo[2]; c <= hi[2]; ++c)
       for (int b = lo[1]; b <= hi[1]; ++b)
         for (int a = lo[0]; a <= hi[0]; ++a)
-          f.slot[std::size_t(a) + std::size_t(blocks[0]) * (std::size_t(b) + std::size_t(blocks[1]) * std::size_t(c))] = 0;
+          f.slot[std::size_t(a) +
+                 std::size_t(blocks[0]) * (std::size_t(b) + std::size_t(blocks[1]) * std::size_t(c))] = 0;
   }
   int32_t n = 0;
   for (std::size_t b = 0; b < f.slot.size(); ++b) {

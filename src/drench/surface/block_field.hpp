@@ -17,8 +17,9 @@ struct BlockField {
   static constexpr int kNodes = kBlock * kBlock * kBlock;
 
   NodeGrid grid;
-  int bx = 0, by = 0, bz = 0;  // blocks per axis; block (a, b, c) holds nodes kBlock * (a, b, c) + [0, kBlock)^3
-  std::vector<int32_t> slot;   // per block a + bx * (b + by * c): its position in `blocks`, or -1 when empty
+  int bx = 0, by = 0,
+      bz = 0;  // blocks per axis; block (a, b, c) holds nodes kBlock * (a, b, c) + [0, kBlock)^3
+  std::vector<int32_t> slot;  // per block a + bx * (b + by * c): its position in `blocks`, or -1 when empty
   std::vector<std::array<int, 3>> blocks;  // the occupied blocks, in increasing a + bx * (b + by * c)
   std::vector<float> phi;                  // kNodes values per occupied block, node (i, j, k) of a block at
                                            // i + kBlock * (j + kBlock * k)
@@ -52,6 +53,7 @@ struct BlockField {
 
 // The empty block field over `grid` in which every block that has a node within `reach` of a particle, or
 // one node next to such a node, is occupied (values `outside`).
-BlockField occupied_blocks(const NodeGrid& grid, std::span<const Vec3> particles, double reach, float outside);
+BlockField occupied_blocks(const NodeGrid& grid, std::span<const Vec3> particles, double reach,
+                           float outside);
 
 }  // namespace drench

@@ -173,8 +173,9 @@ void emit_cube(const CubeCase& cc, std::size_t base, const CubeEdgeOffsets& o, V
 }
 
 // Concatenates the per-slab or per-block triangles (and their cubes) in order.
-void append_parts(const std::vector<std::vector<Tri>>& tris, const std::vector<std::vector<std::size_t>>& cubes,
-                  SurfaceMesh& mesh, std::vector<std::size_t>* cube_of_triangle) {
+void append_parts(const std::vector<std::vector<Tri>>& tris,
+                  const std::vector<std::vector<std::size_t>>& cubes, SurfaceMesh& mesh,
+                  std::vector<std::size_t>* cube_of_triangle) {
   std::size_t total = 0;
   for (const auto& t : tris) total += t.size();
   mesh.triangles.clear();
@@ -275,7 +276,8 @@ void for_window(const BlockField& field, std::size_t s, F&& f) {
   constexpr int B = BlockField::kBlock;
   const auto& b = field.blocks[s];
   int32_t neighbour[8];
-  for (int d = 0; d < 8; ++d) neighbour[d] = field.slot_of(b[0] + (d & 1), b[1] + ((d >> 1) & 1), b[2] + (d >> 2));
+  for (int d = 0; d < 8; ++d)
+    neighbour[d] = field.slot_of(b[0] + (d & 1), b[1] + ((d >> 1) & 1), b[2] + (d >> 2));
   for (int k = 0; k < Window::kEdge; ++k)
     for (int j = 0; j < Window::kEdge; ++j)
       for (int i = 0; i < Window::kEdge; ++i) {
@@ -288,7 +290,8 @@ void load_phi(const BlockField& field, std::size_t s, Window& w) {
   w.lo = field.lo(s);
   w.hi = field.hi(s);
   for_window(field, s, [&](std::size_t n, int32_t slot, int local) {
-    w.phi[n] = slot < 0 ? field.outside : field.phi[std::size_t(slot) * BlockField::kNodes + std::size_t(local)];
+    w.phi[n] =
+        slot < 0 ? field.outside : field.phi[std::size_t(slot) * BlockField::kNodes + std::size_t(local)];
   });
 }
 
@@ -363,14 +366,17 @@ SurfaceMesh marching_cubes(const BlockField& field, std::vector<std::size_t>* cu
           w.edge[axis * Window::kNodes + n] =
               slot < 0 ? -1 : edge_vertex[(std::size_t(slot) * 3 + axis) * N + std::size_t(local)];
       });
-      auto vertex = [&](int axis, std::size_t node) { return w.edge[std::size_t(axis) * Window::kNodes + node]; };
+      auto vertex = [&](int axis, std::size_t node) {
+        return w.edge[std::size_t(axis) * Window::kNodes + node];
+      };
       auto inside = [&](std::size_t node) { return w.phi[node] < 0.0f; };
       auto& tris = block_tris[std::size_t(s)];
       for (int k = w.lo[2]; k < std::min(w.hi[2], g.nz - 1); ++k)
         for (int j = w.lo[1]; j < std::min(w.hi[1], g.ny - 1); ++j)
           for (int i = w.lo[0]; i < std::min(w.hi[0], g.nx - 1); ++i) {
             const std::size_t base = Window::at(i - w.lo[0], j - w.lo[1], k - w.lo[2]);
-            emit_cube(table[std::size_t(cube_mask(base, Window::kStride, inside))], base, offsets, vertex, tris);
+            emit_cube(table[std::size_t(cube_mask(base, Window::kStride, inside))], base, offsets, vertex,
+                      tris);
             if (cube_of_triangle) block_cubes[std::size_t(s)].resize(tris.size(), g.index(i, j, k));
           }
     }

@@ -2,8 +2,8 @@
 
 #include <algorithm>
 #include <chrono>
-#include <ctime>
 #include <cmath>
+#include <ctime>
 #include <stdexcept>
 #include <string>
 
@@ -114,6 +114,45 @@ std::vector<std::size_t> touching_cubes(const SurfaceMesh& mesh, const std::vect
   return cubes;
 }
 
+// The guarantee step: while a fluid triangle touches the cloth, reset its cube's inside nodes and extract
+// again (with `repair`; else only count). Leaves the number of touching triangles in st.
+void guarantee(Field& field, const NodeGrid& grid, const ClothVisibility& cloth, bool repair, float outside,
+               std::vector<std::size_t>& cube_of, SurfaceMesh& mesh, ReconstructStats& st) {
+  for (;;) {
+    const std::vector<std::size_t> cubes = touching_cubes(mesh, cube_of, cloth, field, grid);
+    st.touching_triangles = cubes.size();  // cubes, while repairing; triangles once settled
+    if (cubes.empty() || !repair) break;
+    // Resetting only ever turns inside nodes outside, so this ends: each pass resets at least one node.
+    for (std::size_t base : cubes) {
+      const auto n = grid.coords(base);
+      for (int c = 0; c < 8; ++c) {
+        float* node = field.node(grid, n[0] + (c & 1), n[1] + ((c >> 1) & 1), n[2] + ((c >> 2) & 1));
+        if (node && *node < 0) {
+          *node = outside;
+          ++st.repair_reset_nodes;
+        }
+      }
+    }
+    ++st.repair_passes;
+    mesh = field.extract(grid, &cube_of);
+  }
+  if (st.touching_triangles == 0) return;
+  // Without the repair, report triangles rather than cubes.
+  std::size_t touching = 0;
+  std::vector<uint32_t> candidates;
+  for (const Tri& tri : mesh.triangles) {
+    const Vec3 &a = mesh.vertices[std::size_t(tri[0])], &b = mesh.vertices[std::size_t(tri[1])],
+               &c = mesh.vertices[std::size_t(tri[2])];
+    Aabb box;
+    box.add(a);
+    box.add(b);
+    box.add(c);
+    cloth.near(box, candidates);
+    touching += cloth.intersects(a, b, c, candidates);
+  }
+  st.touching_triangles = touching;
+}
+
 }  // namespace
 
 Reconstruction reconstruct(std::span<const Vec3> particles, const ReconstructParams& p,
@@ -179,40 +218,7 @@ Reconstruction reconstruct(std::span<const Vec3> particles, const ReconstructPar
   if (contact) {
     t = Clock::now();
     if (p.sparse) field.block_near_cloth = blocks_near_cloth(field.blocks, cloth, 1e-6 * cell);
-    for (;;) {
-      const std::vector<std::size_t> cubes = touching_cubes(out.mesh, cube_of, cloth, field, grid);
-      st.touching_triangles = cubes.size();  // cubes, while repairing; triangles once settled
-      if (cubes.empty() || !p.guarantee) break;
-      // Resetting only ever turns inside nodes outside, so this ends: each pass resets at least one node.
-      for (std::size_t base : cubes) {
-        const auto n = grid.coords(base);
-        for (int c = 0; c < 8; ++c) {
-          float* node = field.node(grid, n[0] + (c & 1), n[1] + ((c >> 1) & 1), n[2] + ((c >> 2) & 1));
-          if (node && *node < 0) {
-            *node = float(R);
-            ++st.repair_reset_nodes;
-          }
-        }
-      }
-      ++st.repair_passes;
-      out.mesh = field.extract(grid, &cube_of);
-    }
-    if (st.touching_triangles > 0) {
-      // Without the guarantee step, report triangles rather than cubes.
-      std::size_t touching = 0;
-      std::vector<uint32_t> candidates;
-      for (const Tri& tri : out.mesh.triangles) {
-        const Vec3 &a = out.mesh.vertices[std::size_t(tri[0])], &b = out.mesh.vertices[std::size_t(tri[1])],
-                   &c = out.mesh.vertices[std::size_t(tri[2])];
-        Aabb box;
-        box.add(a);
-        box.add(b);
-        box.add(c);
-        cloth.near(box, candidates);
-        touching += cloth.intersects(a, b, c, candidates);
-      }
-      st.touching_triangles = touching;
-    }
+    guarantee(field, grid, cloth, p.guarantee, float(R), cube_of, out.mesh, st);
     st.seconds_repair = since(t);
   }
   st.seconds_total = since(t0);

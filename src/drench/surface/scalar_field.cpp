@@ -76,7 +76,9 @@ CellList make_cells(std::span<const Vec3> particles, const NodeGrid& grid, doubl
 struct Kernel {
   double R, R2, inv_R2, norm;
   explicit Kernel(double support)
-      : R(support), R2(support * support), inv_R2(1.0 / R2),
+      : R(support),
+        R2(support * support),
+        inv_R2(1.0 / R2),
         norm(315.0 / (64.0 * M_PI * support * support * support)) {}
   double operator()(double d2) const {
     const double s = 1.0 - d2 * inv_R2;
@@ -223,7 +225,8 @@ void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std:
             for (int i = n0[0]; i <= n1[0]; ++i) {
               const double d2 = (xq - g.position(i, j, k)).squaredNorm();
               if (d2 >= c.W.R2) continue;
-              sums[std::size_t(BlockField::local(i - lo[0], j - lo[1], k - lo[2]))].add(c.volume[q] * c.W(d2), xq);
+              sums[std::size_t(BlockField::local(i - lo[0], j - lo[1], k - lo[2]))].add(c.volume[q] * c.W(d2),
+                                                                                        xq);
             }
           }
       }

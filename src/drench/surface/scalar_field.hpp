@@ -51,8 +51,9 @@ std::vector<float> scalar_field(std::span<const Vec3> particles, const FieldPara
 // visibility test runs only in blocks whose reach meets a cloth triangle's box, and there a particle is
 // tested only against the triangles no farther from the node than the particle. Parallel over blocks
 // (OpenMP); the result does not depend on the thread count.
-BlockField scalar_field_sparse(std::span<const Vec3> particles, const FieldParams& params, const NodeGrid& grid,
-                               const ClothVisibility* cloth, double delta, FieldStats* stats = nullptr);
+BlockField scalar_field_sparse(std::span<const Vec3> particles, const FieldParams& params,
+                               const NodeGrid& grid, const ClothVisibility* cloth, double delta,
+                               FieldStats* stats = nullptr);
 
 // Onderik et al.'s radius decay (see FieldParams).
 inline double radius_decay(double w, double w_min, double w_max) {

@@ -67,7 +67,8 @@ bool overlap(const Aabb& a, const Aabb& b) {
 }
 }  // namespace
 
-void ClothVisibility::near(const Aabb& box, std::span<const uint32_t> from, std::vector<uint32_t>& out) const {
+void ClothVisibility::near(const Aabb& box, std::span<const uint32_t> from,
+                           std::vector<uint32_t>& out) const {
   out.clear();
   for (uint32_t f : from)
     if (overlap(boxes_[f], box)) out.push_back(f);
@@ -92,7 +93,8 @@ void ClothVisibility::set_slab(NodeView& v) const {
   v.below = -inf;
   if (v.triangles.empty()) return;
   // Across the nearest triangle's plane: where the cloth within reach is about flat, the slab is thin.
-  const std::size_t nearest = std::size_t(std::min_element(v.bound2.begin(), v.bound2.end()) - v.bound2.begin());
+  const std::size_t nearest =
+      std::size_t(std::min_element(v.bound2.begin(), v.bound2.end()) - v.bound2.begin());
   const Vec3& normal = planes_[v.triangles[nearest]].normal;
   const double length = normal.norm();
   if (!(length > 0)) return;
@@ -149,20 +151,21 @@ bool ClothVisibility::within(const NodeView& v, double delta) const {
   return false;
 }
 
-bool ClothVisibility::hides(uint32_t f, double sn, const Vec3& node, const Vec3& particle, const Aabb& seg) const {
+bool ClothVisibility::hides(uint32_t f, double sn, const Vec3& node, const Vec3& particle,
+                            const Aabb& seg) const {
   // Cheap and conservative first: both ends certainly on one side of the triangle's plane.
   const Plane& pl = planes_[f];
   const double sp = pl.normal.dot(particle - pl.origin);
   if ((sn > pl.tolerance && sp > pl.tolerance) || (sn < -pl.tolerance && sp < -pl.tolerance)) return false;
   if (!boxes_[f].overlaps(seg)) return false;
   const Tri& t = triangles_[f];
-  const int certain = certain_answer(node, particle, vertices_[std::size_t(t[0])], vertices_[std::size_t(t[1])],
-                                     vertices_[std::size_t(t[2])]);
+  const int certain = certain_answer(node, particle, vertices_[std::size_t(t[0])],
+                                     vertices_[std::size_t(t[1])], vertices_[std::size_t(t[2])]);
   if (certain < 0) return false;
   const bool crosses = (sn > pl.tolerance && sp < -pl.tolerance) || (sn < -pl.tolerance && sp > pl.tolerance);
   if (certain > 0 && crosses) return true;
-  return segment_intersects_triangle(node, particle, vertices_[std::size_t(t[0])], vertices_[std::size_t(t[1])],
-                                     vertices_[std::size_t(t[2])]);
+  return segment_intersects_triangle(node, particle, vertices_[std::size_t(t[0])],
+                                     vertices_[std::size_t(t[1])], vertices_[std::size_t(t[2])]);
 }
 
 bool ClothVisibility::occluded(const Vec3& node, const Vec3& particle,

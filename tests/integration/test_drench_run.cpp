@@ -214,6 +214,8 @@ TEST(DrenchRunBadInput, bad_scenes_are_refused_with_exit_2_before_anything_start
        "'participants[0].spacing' must be positive"},
       {"negative_size", [](nlohmann::json& j) { j["coupling"]["thickness"] = -0.001; },
        "'coupling.thickness' must be positive"},
+      {"relaxation_above_1", [](nlohmann::json& j) { j["coupling"]["relaxation"] = 2; },
+       "'coupling.relaxation' must be in (0, 1]"},  // it used to name 'relaxation' alone
       {"pinned_out_of_range", [](nlohmann::json& j) { j["participants"][1]["pinned"] = {0, 5000}; },
        "'cloth.pinned' lists vertex 5000"},
   };

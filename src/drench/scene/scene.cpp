@@ -424,7 +424,7 @@ Scene parse_scene(json j, const std::filesystem::path& file, const std::vector<s
     k.max_iterations = static_cast<int>(c.integer("max_iterations", k.max_iterations, 1));
     k.tolerance = c.number("tolerance", k.tolerance, true);
     k.relaxation = c.number("relaxation", k.relaxation, true);
-    if (k.relaxation > 1) c.fail("relaxation", "must be in (0, 1]");
+    if (k.relaxation > 1) c.fail(c.key("relaxation"), "must be in (0, 1]");
     const bool baseline = c.string("method", "impulse", {"impulse", "boundary_particles"}) == "boundary_particles";
     s.method = baseline ? CouplingMethod::boundary_particles : CouplingMethod::impulse;
     s.boundary.spacing = c.number("boundary_spacing", 0.0, true);

@@ -13,7 +13,7 @@ target_include_directories(drench_transport_limits INTERFACE ${PROJECT_SOURCE_DI
 
 drench_module(geometry LIBS Eigen3::Eigen Boost::headers)
 drench_module(io MODULES geometry LIBS PNG::PNG nlohmann_json::nlohmann_json)
-drench_module(coupling MODULES geometry LIBS nlohmann_json::nlohmann_json)
+drench_module(coupling MODULES geometry LIBS nlohmann_json::nlohmann_json OpenMP::OpenMP_CXX)
 drench_module(energy MODULES geometry LIBS nlohmann_json::nlohmann_json)
 drench_module(surface MODULES geometry io LIBS OpenMP::OpenMP_CXX)
 drench_module(wetting MODULES coupling geometry)

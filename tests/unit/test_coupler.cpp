@@ -3,6 +3,7 @@
 // verifier; randomized trajectories through free and static meshes; and the invariants of the impulse
 // distribution (momentum, pinned nodes, slip and friction), ccd modes and determinism.
 #include <gtest/gtest.h>
+#include <omp.h>
 
 #include <algorithm>
 #include <cmath>
@@ -15,6 +16,7 @@
 
 #include "drench/coupling/coupler.hpp"
 #include "drench/coupling/leak_verifier.hpp"
+#include "drench/coupling/parallel.hpp"
 #include "drench/geometry/point_triangle_ccd.hpp"
 #include "drench/geometry/point_triangle_distance.hpp"
 
@@ -1187,6 +1189,122 @@ TEST(CouplerReactions, points_of_zero_inverse_mass_receive_what_the_particles_lo
       EXPECT_EQ(received.norm(), 0.0);
     }
   }
+}
+
+
+// ---------------------------------------------------------------------------------------------------------
+// Threads: proximity, CCD and the broad phase run in chunks concurrently, impulses are applied in pair
+// order, so the thread count must not change a single bit. The chunk grain is lowered to 1 so that these
+// small scenes are split across the threads as a large one is.
+
+// Every correction of `windows` windows (corrections applied as a solver would), as raw bytes, and the
+// counters that depend on the order of application.
+struct Trace {
+  std::vector<unsigned char> bytes;
+  std::vector<long> counters;
+  long leaks = 0;
+};
+
+Trace trace(Scene s, const CouplingParams& prm, int threads, int windows = 3) {
+  const int before = omp_get_max_threads();
+  const size_t grain = parallel::grain_override;
+  omp_set_num_threads(threads);
+  parallel::grain_override = 1;
+  Coupler coupler(prm);
+  Trace t;
+  for (int w = 0; w < windows; ++w) {
+    const Window win = run_window(coupler, s);
+    for (const auto& body : win.result.corrections)
+      for (const Correction& c : body) {
+        const auto* p = reinterpret_cast<const unsigned char*>(&c.index);
+        t.bytes.insert(t.bytes.end(), p, p + sizeof c.index);
+        const auto* v = reinterpret_cast<const unsigned char*>(c.velocity.data());
+        t.bytes.insert(t.bytes.end(), v, v + 3 * sizeof(double));
+      }
+    const CouplingStats& st = win.result.stats;
+    t.counters.insert(t.counters.end(), {st.candidate_pairs, st.proximity_pairs, st.contacts, st.impacts,
+                                         st.ccd_candidate_pairs, st.failsafe_zones, st.requeried_points});
+    t.leaks += win.leaks.leaks;
+    s = next_window(win);
+  }
+  parallel::grain_override = grain;
+  omp_set_num_threads(before);
+  return t;
+}
+
+// The coupler's hard cases for threads: crumpled free and static cloth crossed by fast particles, the
+// fail-safe with one CCD pass, a moving kinematic mesh, two free layers closing on particles.
+std::vector<std::pair<std::string, Scene>> thread_cases() {
+  std::vector<std::pair<std::string, Scene>> cases;
+  cases.emplace_back("free cloth", random_scene(11, true, 600));
+  cases.emplace_back("static mesh", random_scene(12, false, 600));
+  Scene moving = random_scene(16, false, 600);
+  moving[1].set_velocity(Vec3(2, -1, 15) * kH / kDt);
+  cases.emplace_back("moving kinematic mesh", moving);
+  Body top = grid(4, 4, kCell, Vec3(0, 0, 2 * kH), kWc), bottom = grid(4, 4, kCell, Vec3(0, 0, -2 * kH), kWc);
+  top.set_velocity(Vec3(0, 0, -40 * kH / kDt));
+  bottom.set_velocity(Vec3(0, 0, 40 * kH / kDt));
+  const std::vector<Vec3> p = {Vec3(1.3 * kCell, 2.6 * kCell, 0), Vec3(2 * kCell, 2 * kCell, 0),
+                               Vec3(3.5 * kCell, 0.5 * kCell, 0.5 * kH)};
+  cases.emplace_back("two layers closing", Scene{particles(p, p), top, bottom});
+  return cases;
+}
+
+TEST(CouplerThreads, one_and_two_threads_give_bitwise_the_same_corrections) {
+  for (const auto& [name, scene] : thread_cases())
+    for (int passes : {8, 1})
+      for (CcdMode mode : {CcdMode::always, CcdMode::automatic}) {
+        SCOPED_TRACE(testing::Message() << name << ", ccd_passes " << passes << ", ccd " << to_string(mode));
+        CouplingParams prm = params(mode);
+        prm.ccd_passes = passes;
+        prm.friction = 0.2;
+        const Trace one = trace(scene, prm, 1), two = trace(scene, prm, 2);
+        ASSERT_FALSE(one.bytes.empty()) << "the case must correct something";
+        EXPECT_EQ(one.leaks, 0);
+        EXPECT_EQ(one.counters, two.counters);
+        EXPECT_TRUE(one.bytes == two.bytes) << "corrections differ between one and two threads";
+      }
+}
+
+// Positive controls for the test above: two threads really split the work, and the comparison sees a
+// change of one unit in the last place of one input coordinate.
+TEST(CouplerThreads, comparison_sees_one_ulp_and_two_threads_split_the_work) {
+  const int before = omp_get_max_threads();
+  omp_set_num_threads(2);
+  parallel::grain_override = 1;
+  EXPECT_EQ(parallel::chunks_for(600), 2);
+  parallel::grain_override = 0;
+  EXPECT_EQ(parallel::chunks_for(600), 1) << "small work stays on one thread by default";
+  omp_set_num_threads(before);
+
+  Scene s = random_scene(11, true, 600);
+  const CouplingParams prm = params();
+  const Trace base = trace(s, prm, 2);
+  long hit_particle = -1;
+  {
+    Coupler c(prm);
+    const CouplingResult r = c.couple(views(s), kDt);
+    ASSERT_FALSE(r.corrections[0].empty());
+    hit_particle = r.corrections[0].front().index;
+  }
+  s[0].x1[hit_particle].x() = std::nextafter(s[0].x1[hit_particle].x(), INFINITY);
+  EXPECT_FALSE(trace(s, prm, 2).bytes == base.bytes);
+}
+
+// Particles that impulses push off their reserved boxes against a static crumpled mesh: the coupler grows
+// their boxes and requeries them locally (one broad phase per window), and still lets nothing through.
+TEST(CouplerBroadPhase, particles_leaving_their_reserved_boxes_are_requeried_locally) {
+  Scene s = random_scene(12, false, 2000);
+  Coupler coupler(params());
+  long requeried = 0;
+  for (int window = 0; window < 3; ++window) {
+    const Window win = run_window(coupler, s);
+    EXPECT_EQ(win.result.stats.broad_phases, 1);
+    EXPECT_EQ(win.leaks.leaks, 0) << "window " << window;
+    requeried += win.result.stats.requeried_points;
+    s = next_window(win);
+  }
+  EXPECT_GT(requeried, 0) << "the case must move points off their reserved boxes";
 }
 
 }  // namespace

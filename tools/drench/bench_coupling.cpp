@@ -12,6 +12,8 @@
 #include <iostream>
 #include <memory>
 #include <nlohmann/json.hpp>
+#include <omp.h>
+
 #include <random>
 
 #include "commands.hpp"
@@ -19,6 +21,7 @@
 #include "drench/coupling/leak_verifier.hpp"
 #include "drench/coupling/run_stats.hpp"
 #include "drench/io/frames.hpp"
+#include "legacy_coupler.hpp"
 
 namespace drench::cli {
 namespace {
@@ -95,6 +98,8 @@ int bench_coupling(const BenchCouplingOptions& o) {
   std::vector<double> pw(o.particles, 1.0 / particle_mass);
 
   Coupler coupler(params);
+  LegacyCoupler legacy(params);
+  const char* path = o.legacy ? "legacy" : "new";
   RunStats stats;
   double verify_s = 0;
   std::vector<Vec3> cloth_v(nodes), deviation(nodes);
@@ -134,7 +139,7 @@ int bench_coupling(const BenchCouplingOptions& o) {
     const BodyView bodies[2] = {{px, px1, pw, {}}, {cloth_x, cloth_x1, sheet.inv_mass, sheet.triangles}};
 
     const auto t0 = Clock::now();
-    const CouplingResult r = coupler.couple(bodies, dt);
+    const CouplingResult r = o.legacy ? legacy.couple(bodies, dt) : coupler.couple(bodies, dt);
     const double couple_s = since(t0);
 
     // Apply: untouched points keep their candidate motion.
@@ -169,6 +174,8 @@ int bench_coupling(const BenchCouplingOptions& o) {
   j["particles_max"] = o.particles;
   j["cloth_triangles"] = sheet.triangles.size();
   j["verifier_seconds_total"] = verify_s;
+  j["coupler"] = path;
+  j["threads"] = omp_get_max_threads();
   const long leaks = stats.leaks();
   const double momentum_error = j["momentum_error"];
   auto pct = [&](double q) { return stats.percentile_ms(q); };
@@ -183,9 +190,9 @@ int bench_coupling(const BenchCouplingOptions& o) {
     const auto& ph = c["phases_seconds"];
     auto ms = [&](const char* phase) { return 1e3 * ph[phase].get<double>() / o.windows; };
     std::printf(
-        "| %d | %zu | %g | %g | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %ld | %.3f | %.1e "
+        "| %s | %d | %d | %zu | %g | %g | %s | %s | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %.3f | %ld | %.3f | %.1e "
         "| %ld | %ld |\n",
-        o.particles, sheet.triangles.size(), h, dt, to_string(params.ccd), to_string(params.slip),
+        path, omp_get_max_threads(), o.particles, sheet.triangles.size(), h, dt, to_string(params.ccd), to_string(params.slip),
         c["ms_per_window_median"].get<double>(), c["ms_per_window_p99"].get<double>(), ms("broadphase"),
         ms("repulsion"), ms("ccd"), ms("friction"), ms("failsafe"), leaks,
         j["min_distance_over_thickness"].is_number() ? j["min_distance_over_thickness"].get<double>() : NAN, momentum_error, impacts, zones);
@@ -194,7 +201,8 @@ int bench_coupling(const BenchCouplingOptions& o) {
   } else {
     std::cout << "bench-coupling: " << o.particles << " particles, " << sheet.triangles.size()
               << " cloth triangles, " << o.windows << " windows of dt = " << dt << ", h = " << h << ", ccd "
-              << to_string(params.ccd) << ", slip " << to_string(params.slip) << "\n"
+              << to_string(params.ccd) << ", slip " << to_string(params.slip) << ", " << path << " coupler, "
+              << omp_get_max_threads() << " threads\n"
               << "  leaks: " << leaks << "\n"
               << "  coupling ms per window: median " << pct(0.5) << ", p99 " << pct(0.99) << "\n"
               << "  min distance / h: " << j["min_distance_over_thickness"] << "\n"

@@ -40,6 +40,8 @@ int main(int argc, char** argv) {
   bench->add_option("--frame-every", bc.frame_every, "windows between frames")->capture_default_str();
   bench->add_flag("--json", bc.json, "print the summary as JSON");
   bench->add_flag("--row", bc.row, "print one Markdown table row (used by bench/coupling.sh)");
+  bench->add_flag("--legacy", bc.legacy,
+                  "run the coupler as it was before its persistent broad phase (before-and-after figures)");
 
   drench::cli::ReconstructOptions ro;
   auto* rec = app.add_subcommand("reconstruct",

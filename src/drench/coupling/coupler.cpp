@@ -7,6 +7,8 @@
 #include <numeric>
 #include <stdexcept>
 
+#include "drench/coupling/parallel.hpp"
+
 #include "drench/geometry/point_triangle_ccd.hpp"
 #include "drench/geometry/point_triangle_distance.hpp"
 
@@ -33,6 +35,7 @@ const char* to_string(Slip s) {
 namespace {
 
 using Clock = std::chrono::steady_clock;
+enum : char { kMiss = 0, kHit = 1, kUntested = 2 };  // Coupler::hit_
 double since(Clock::time_point t) {
   return std::chrono::duration<double>(Clock::now() - t).count();
 }
@@ -122,11 +125,12 @@ void Coupler::apply_impulse(int p, int tri, const Vec3& b, const Vec3& impulse) 
   }
   external_impulse_ += free_share;  // momentum that points of zero inverse mass put in
   changed_in_pass_[p] = pass_;
-  for (int i : t) changed_in_pass_[i] = pass_;
-  // A point that left its reserved box may meet triangles the broad phase did not pair it with.
+  moved_in_[p] = epoch_;
+  for (int i : t) changed_in_pass_[i] = pass_, moved_in_[i] = epoch_;
+  // A point that left its reserved box may meet triangles (particles) the broad phase did not pair it with.
   if (!still_in_reserved_box(p, current_dt_)) requery_.push_back(p);
   for (int i : t)
-    if (!still_in_reserved_box(i, current_dt_)) pairs_stale_ = true;
+    if (!still_in_reserved_box(i, current_dt_)) stale_vertices_.push_back(i);
 }
 
 bool Coupler::changed_since(const Pair& pr, int pass) const {
@@ -142,24 +146,50 @@ Aabb Coupler::reserved_box(int i, double dt) const {
   return box;
 }
 
+Aabb Coupler::triangle_box(int tri) const {
+  const Tri& t = tris_[tri];
+  Aabb box = reserved_[t[0]];
+  for (int i = 1; i < 3; ++i) {
+    box.add(reserved_[t[i]].lo);
+    box.add(reserved_[t[i]].hi);
+  }
+  box.inflate(params_.thickness);  // proximity reaches h beyond the triangle
+  return box;
+}
+
+// A particle that left its reserved box gets a box that covers its new motion as well; false if it had not
+// left.
+bool Coupler::renew_reserved_box(int i, double dt) {
+  if (still_in_reserved_box(i, dt)) return false;
+  Aabb box = reserved_box(i, dt);
+  box.add(reserved_[i].lo);
+  box.add(reserved_[i].hi);
+  reserved_[i] = box;
+  return true;
+}
+
+void Coupler::add_pair(int p, int tri) {
+  const auto [begin, end] = pair_range_[p];
+  const auto first = pairs_.begin() + begin, last = pairs_.begin() + end;
+  const auto it = std::lower_bound(first, last, tri, [](const Pair& a, int t) { return a.tri < t; });
+  if (it != last && it->tri == tri) return;  // from the broad phase (ascending by triangle)
+  const uint64_t key = (static_cast<uint64_t>(p) << 32) | static_cast<uint32_t>(tri);
+  if (!extra_pairs_.insert(key).second) return;
+  pairs_.push_back({p, tri});
+  changed_in_pass_[p] = pass_;  // the new pair has not been tested yet
+}
+
+// Particles that impulses moved off their reserved boxes: grow the boxes and pair them with the triangles
+// the grown boxes reach.
 void Coupler::requery_particles(double dt) {
   std::sort(requery_.begin(), requery_.end());
   requery_.erase(std::unique(requery_.begin(), requery_.end()), requery_.end());
+  std::vector<uint32_t> found;
   for (int p : requery_) {
-    if (still_in_reserved_box(p, dt)) continue;
-    Aabb box = reserved_box(p, dt);
-    box.add(reserved_[p].lo);
-    box.add(reserved_[p].hi);
-    reserved_[p] = box;
-    const auto [begin, end] = pair_range_[p];
-    hash_.query(box, [&](uint32_t t) {
-      for (int k = begin; k < end; ++k)
-        if (pairs_[k].tri == static_cast<int>(t)) return;
-      for (size_t k = pairs_from_broad_phase_; k < pairs_.size(); ++k)
-        if (pairs_[k].particle == p && pairs_[k].tri == static_cast<int>(t)) return;
-      pairs_.push_back({p, static_cast<int>(t)});
-      changed_in_pass_[p] = pass_;  // the new pair has not been tested yet
-    });
+    if (!renew_reserved_box(p, dt)) continue;
+    found.clear();
+    tri_index_.query(reserved_[p], found);
+    for (uint32_t t : found) add_pair(p, static_cast<int>(t));
   }
   requery_.clear();
 }
@@ -188,66 +218,101 @@ void Coupler::tangential(int p, int tri, const Vec3& b, const Vec3& n, double dv
   apply_impulse(p, tri, b, ((scale - 1.0) / w_eff) * vt);
 }
 
+// Once per window: reserved boxes, triangle boxes, the persistent triangle index brought up to date (only
+// triangles that left their fat boxes are re-inserted), and each particle's triangles.
 void Coupler::broad_phase(double dt) {
-  const double h = params_.thickness;
   const size_t n = x0_.size();
   reserved_.resize(n);
-  // Each point may move a little off its candidate path (impulses) before a new broad phase is needed.
-  for (size_t i = 0; i < n; ++i) reserved_[i] = reserved_box(static_cast<int>(i), dt);
+  // Each point may move a little off its candidate path (impulses) before it must be requeried.
+  parallel::for_each_index(n, [&](size_t i) { reserved_[i] = reserved_box(static_cast<int>(i), dt); });
   tri_boxes_.resize(tris_.size());
-  double extent = 0;
-  for (size_t t = 0; t < tris_.size(); ++t) {
-    Aabb box = reserved_[tris_[t][0]];
-    for (int i = 1; i < 3; ++i) {
-      box.add(reserved_[tris_[t][i]].lo);
-      box.add(reserved_[tris_[t][i]].hi);
-    }
-    box.inflate(h);  // proximity reaches h beyond the triangle
-    tri_boxes_[t] = box;
-    extent += (box.hi - box.lo).maxCoeff();
-  }
+  parallel::for_each_index(tris_.size(), [&](size_t t) { tri_boxes_[t] = triangle_box(static_cast<int>(t)); });
   pairs_.clear();
-  pairs_stale_ = false;
   requery_.clear();
+  stale_vertices_.clear();
+  extra_pairs_.clear();
   pair_range_.assign(n, {0, 0});
   pairs_from_broad_phase_ = 0;
   if (tris_.empty() || particles_.empty()) return;
-  hash_.build(tri_boxes_, std::max(extent / tris_.size(), 1e-12));
-  Aabb all;  // particles outside every triangle's box skip the hash
+  tri_index_.update(tri_boxes_);
+  collect_pairs();
+  pairs_from_broad_phase_ = pairs_.size();  // every pair is new to the CCD: changed_in_pass_ is all pass 0
+}
+
+// Each particle's triangles, by ascending index, particles in order: chunks of particles are queried
+// concurrently and joined in order.
+void Coupler::collect_pairs() {
+  Aabb all;  // particles outside every triangle's box skip the index
   for (const Aabb& b : tri_boxes_) all.add(b.lo), all.add(b.hi);
-  for (int p : particles_) {
-    const int begin = static_cast<int>(pairs_.size());
-    if (all.overlaps(reserved_[p]))
-      hash_.query(reserved_[p], [&](uint32_t t) { pairs_.push_back({p, static_cast<int>(t)}); });
-    pair_range_[p] = {begin, static_cast<int>(pairs_.size())};
+  const size_t n = particles_.size();
+  const int chunks = parallel::chunks_for(n);
+  chunk_pairs_.resize(chunks);
+  parallel::for_chunks(n, chunks, [&](int c, size_t begin, size_t end) {
+    std::vector<Pair>& out = chunk_pairs_[c];
+    out.clear();
+    std::vector<uint32_t> found;
+    for (size_t k = begin; k < end; ++k) {
+      const int p = particles_[k];
+      const int first = static_cast<int>(out.size());
+      if (all.overlaps(reserved_[p])) {
+        found.clear();
+        tri_index_.query(reserved_[p], found);
+        for (uint32_t t : found) out.push_back({p, static_cast<int>(t)});
+      }
+      pair_range_[p] = {first, static_cast<int>(out.size())};  // within the chunk; shifted below
+    }
+  });
+  for (int c = 0; c < chunks; ++c) {
+    const int shift = static_cast<int>(pairs_.size());
+    for (size_t k = parallel::chunk_begin(n, c, chunks); k < parallel::chunk_begin(n, c + 1, chunks); ++k) {
+      auto& r = pair_range_[particles_[k]];
+      r.first += shift, r.second += shift;
+    }
+    pairs_.insert(pairs_.end(), chunk_pairs_[c].begin(), chunk_pairs_[c].end());
   }
-  pairs_from_broad_phase_ = pairs_.size();
-  // Every pair is new to the CCD.
-  std::fill(changed_in_pass_.begin(), changed_in_pass_.end(), pass_);
+}
+
+// Proximity at the window's start (eq. 1): the closest-feature distance below h. Pairs are examined
+// concurrently in chunks, joined in pair order; a particle outside the triangle's start box inflated by h
+// (with room for rounding) cannot be within h and costs no closest-point query.
+void Coupler::find_proximity() {
+  const double h = params_.thickness;
+  const size_t n = pairs_.size();
+  const int chunks = parallel::chunks_for(n);
+  chunk_contacts_.resize(chunks);
+  parallel::for_chunks(n, chunks, [&](int c, size_t begin, size_t end) {
+    std::vector<Contact>& out = chunk_contacts_[c];
+    out.clear();
+    for (size_t k = begin; k < end; ++k) {
+      const Pair& pr = pairs_[k];
+      const Tri& t = tris_[pr.tri];
+      const Vec3& xp = x0_[pr.particle];
+      Aabb start;
+      for (int i : t) start.add(x0_[i]);
+      start.inflate(h * (1 + 1e-6) + 64 * kUnitRoundoff * xp.lpNorm<Eigen::Infinity>());
+      if (!start.overlaps(swept_box(xp, xp))) continue;
+      const ClosestPoint cp = closest_point_on_triangle(xp, x0_[t[0]], x0_[t[1]], x0_[t[2]]);
+      if (!(cp.distance < h)) continue;
+      Vec3 n;
+      if (cp.feature == Feature::face || !(cp.distance > 0)) {
+        n = (x0_[t[1]] - x0_[t[0]]).cross(x0_[t[2]] - x0_[t[0]]);
+        if (!(n.squaredNorm() > 0)) continue;  // degenerate and touching: left to the CCD
+        n.normalize();
+        double side = (xp - cp.point).dot(n);
+        if (side == 0) side = -relative_velocity(pr.particle, pr.tri, cp.barycentric).dot(n);
+        if (side < 0) n = -n;
+      } else {
+        n = (xp - cp.point) / cp.distance;
+      }
+      out.push_back({pr.particle, pr.tri, cp.barycentric, n, h - cp.distance});
+    }
+  });
+  contacts_.clear();
+  for (const auto& chunk : chunk_contacts_) contacts_.insert(contacts_.end(), chunk.begin(), chunk.end());
 }
 
 void Coupler::repulsion(double dt, CouplingStats& stats) {
-  const double h = params_.thickness;
-  contacts_.clear();
-  // Proximity at the window's start (eq. 1): the closest-feature distance below h.
-  for (const Pair& pr : pairs_) {
-    const Tri& t = tris_[pr.tri];
-    const Vec3& xp = x0_[pr.particle];
-    const ClosestPoint cp = closest_point_on_triangle(xp, x0_[t[0]], x0_[t[1]], x0_[t[2]]);
-    if (!(cp.distance < h)) continue;
-    Vec3 n;
-    if (cp.feature == Feature::face || !(cp.distance > 0)) {
-      n = (x0_[t[1]] - x0_[t[0]]).cross(x0_[t[2]] - x0_[t[0]]);
-      if (!(n.squaredNorm() > 0)) continue;  // degenerate and touching: left to the CCD
-      n.normalize();
-      double side = (xp - cp.point).dot(n);
-      if (side == 0) side = -relative_velocity(pr.particle, pr.tri, cp.barycentric).dot(n);
-      if (side < 0) n = -n;
-    } else {
-      n = (xp - cp.point) / cp.distance;
-    }
-    contacts_.push_back({pr.particle, pr.tri, cp.barycentric, n, h - cp.distance});
-  }
+  find_proximity();
   stats.proximity_pairs = static_cast<long>(contacts_.size());
 
   // Gauss-Seidel sweeps: normal impulses pair after pair, then the tangential condition on the contacts.
@@ -280,25 +345,56 @@ void Coupler::repulsion(double dt, CouplingStats& stats) {
   }
 }
 
+namespace {
+
+// Distance from p to the plane of triangle (a, b, c) less a generous rounding allowance: never more than
+// point_triangle_distance_lower_bound(p, a, b, c) (to rounding far below the allowance); -inf for a
+// degenerate triangle.
+double plane_distance_lower_bound(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const Vec3 n = ab.cross(ac);
+  const double nn = n.norm();
+  if (!(nn > 0)) return -std::numeric_limits<double>::infinity();
+  const double slack = 256 * kUnitRoundoff * ab.norm() * ac.norm() * ap.norm();
+  return (std::abs(n.dot(ap)) - slack) / (nn * (1 + 64 * kUnitRoundoff));
+}
+
+}  // namespace
+
+// How far the pair's relative motion can close their distance within the window (ccd auto's bound).
+double Coupler::reach_within_window(const Pair& pr, double dt) const {
+  const Tri& tr = tris_[pr.tri];
+  const Vec3 vp = v_[pr.particle] - v_[tr[0]], vb = v_[tr[1]] - v_[tr[0]], vc = v_[tr[2]] - v_[tr[0]];
+  return dt * (vp.norm() + std::max(vb.norm(), vc.norm()));
+}
+
 bool Coupler::ccd_hit(const Pair& pr, double dt, double& t) const {
   const Tri& tr = tris_[pr.tri];
   const int p = pr.particle;
-  // A pair that starts closer than eta would count as a hit whatever it does; for it the tolerance
-  // shrinks to half its start distance, so the CCD reports approach, not the state it started in.
-  const double d = point_triangle_distance_lower_bound(x0_[p], x0_[tr[0]], x0_[tr[1]], x0_[tr[2]]);
-  const double tolerance = std::min(eta(), 0.5 * std::max(d, 0.0));
-  if (params_.ccd == CcdMode::automatic) {
-    // Skip the pair when the relative motion cannot close the gap at the start: a conservative bound.
-    const Vec3 vp = v_[p] - v_[tr[0]], vb = v_[tr[1]] - v_[tr[0]], vc = v_[tr[2]] - v_[tr[0]];
-    const double reach = dt * (vp.norm() + std::max(vb.norm(), vc.norm()));
-    if (d - reach * (1 + 1e-12) > tolerance) return false;
-  }
   PointTriangleMotion m;
   m.p0 = x0_[p], m.a0 = x0_[tr[0]], m.b0 = x0_[tr[1]], m.c0 = x0_[tr[2]];
   m.p1 = x0_[p] + dt * v_[p];
   m.a1 = x0_[tr[0]] + dt * v_[tr[0]];
   m.b1 = x0_[tr[1]] + dt * v_[tr[1]];
   m.c1 = x0_[tr[2]] + dt * v_[tr[2]];
+  // Provably apart: the CCD's own first test with the largest tolerance it can be given, so skipping the
+  // pair here gives exactly the answer the CCD would.
+  if (point_triangle_boxes_apart(m, eta())) return false;
+  // A pair that starts closer than eta would count as a hit whatever it does; for it the tolerance
+  // shrinks to half its start distance, so the CCD reports approach, not the state it started in. The
+  // distance to the triangle's plane, less rounding, is a cheaper lower bound: when it is 2 eta or more,
+  // so is the rigorous one, and the tolerance is eta either way.
+  const double reach = params_.ccd == CcdMode::automatic ? reach_within_window(pr, dt) : 0;
+  const double plane = plane_distance_lower_bound(m.p0, m.a0, m.b0, m.c0);
+  double tolerance = eta();
+  if (!(plane >= 2 * eta()) || (params_.ccd == CcdMode::automatic && !(plane - reach * (1 + 1e-12) > eta()))) {
+    const double d = point_triangle_distance_lower_bound(m.p0, m.a0, m.b0, m.c0);
+    tolerance = std::min(eta(), 0.5 * std::max(d, 0.0));
+    // ccd auto: skip the pair when the relative motion cannot close the gap at the start (conservative).
+    if (params_.ccd == CcdMode::automatic && d - reach * (1 + 1e-12) > tolerance) return false;
+  } else if (params_.ccd == CcdMode::automatic) {
+    return false;  // the plane's bound already proves that the motion cannot close the gap
+  }
   const CcdHit hit = point_triangle_ccd(m, tolerance);
   t = hit.t;
   return hit.hit;
@@ -346,16 +442,50 @@ void Coupler::respond_to_hit(const Pair& pr, double t, double dt) {
   contacts_.push_back({p, pr.tri, b, n, 0.0, true, dvn});
 }
 
-void Coupler::refresh_pairs(double dt, CouplingStats& stats) {
-  if (!pairs_stale_ && requery_.empty()) return;
+// Particles that impulses moved off their reserved boxes are requeried locally. A mesh vertex that left
+// its box takes a fresh broad phase (as many as passes need): requerying a vertex's triangles locally
+// against an index of the particles was tried, and on a light cloth flung about by fast particles the
+// pairs that such requeries list outgrew those of a fresh broad phase several times over. The triangles'
+// index persists, so a fresh broad phase re-inserts only the triangles that left their fat boxes.
+// Returns true after a fresh broad phase.
+bool Coupler::refresh_pairs(double dt, CouplingStats& stats) {
+  if (stale_vertices_.empty() && requery_.empty()) return false;
   const auto t0 = Clock::now();
-  if (pairs_stale_) {
+  const bool rebuild = !stale_vertices_.empty();
+  if (rebuild) {
     broad_phase(dt);
+    std::fill(changed_in_pass_.begin(), changed_in_pass_.end(), pass_);  // every pair is new to the CCD
     ++stats.broad_phases;
   } else {
+    stats.requeried_points += static_cast<long>(requery_.size());
     requery_particles(dt);
   }
   stats.seconds.broadphase += since(t0);
+  return rebuild;
+}
+
+bool Coupler::moved_in_epoch(const Pair& pr) const {
+  const Tri& t = tris_[pr.tri];
+  return moved_in_[pr.particle] == epoch_ || moved_in_[t[0]] == epoch_ || moved_in_[t[1]] == epoch_ ||
+         moved_in_[t[2]] == epoch_;
+}
+
+// CCD of the pairs `which` (indices into pairs_) with the current velocities, concurrently, into hit_ and
+// hit_t_; then a new epoch begins, so that moved_in_epoch() tells which of them an impulse has made stale.
+void Coupler::precompute_hits(const std::vector<size_t>& which, double dt) {
+  hit_.assign(pairs_.size(), kUntested);
+  hit_t_.resize(pairs_.size());
+  ++epoch_;
+  // On one thread the serial loop tests each pair when it gets there: testing ahead would only add the
+  // re-tests of pairs that earlier hits made stale.
+  if (parallel::chunks_for(which.size(), 256) < 2) return;
+  parallel::for_each_index(
+      which.size(),
+      [&](size_t i) {
+        const size_t k = which[i];
+        hit_[k] = ccd_hit(pairs_[k], dt, hit_t_[k]) ? kHit : kMiss;
+      },
+      256);
 }
 
 bool Coupler::ccd_pass(double dt, CouplingStats& stats) {
@@ -364,13 +494,24 @@ bool Coupler::ccd_pass(double dt, CouplingStats& stats) {
   const int tested_since = pass_;
   ++pass_;
   refresh_pairs(dt, stats);
+  std::vector<size_t> candidates;
+  for (size_t k = 0; k < pairs_.size(); ++k)
+    if (changed_since(pairs_[k], tested_since)) candidates.push_back(k);
+  precompute_hits(candidates, dt);
+  // Applied in pair order, as one serial loop would: a hit changes velocities, which may make later pairs
+  // candidates or change their answer; those are tested again here.
   bool any = false;
   for (size_t k = 0; k < pairs_.size(); ++k) {
     const Pair pr = pairs_[k];
     if (!changed_since(pr, tested_since)) continue;
     ++stats.ccd_candidate_pairs;
-    double t;
-    if (!ccd_hit(pr, dt, t)) continue;
+    double t = 1.0;
+    bool hit;
+    if (hit_[k] != kUntested && !moved_in_epoch(pr))
+      hit = hit_[k] == kHit, t = hit_t_[k];
+    else
+      hit = ccd_hit(pr, dt, t);
+    if (!hit) continue;
     any = true;
     ++stats.impacts;
     respond_to_hit(pr, t, dt);
@@ -392,14 +533,13 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
   // with the very same motion before; without this every iteration was a full pass over all pairs.
   std::vector<int> reprojected_in(x0_.size(), 0);
   size_t tested = 0;  // pairs [0, tested) were tested by the previous iteration
+  std::vector<size_t> to_test;
   for (int iteration = 1;; ++iteration) {
-    const bool full = pairs_stale_;
-    refresh_pairs(dt, stats);
-    if (full) {
-      retired.assign(pairs_.size(), 0);
+    if (refresh_pairs(dt, stats)) {
+      retired.assign(pairs_.size(), 0);  // a fresh broad phase: every pair is new
       tested = 0;
     } else {
-      retired.resize(pairs_.size(), 0);
+      retired.resize(pairs_.size(), 0);  // requeries append pairs: [0, tested) keep their meaning
     }
     auto needs_test = [&](size_t k) {
       if (k >= tested) return true;
@@ -413,11 +553,16 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
     // sweep; points united during the sweep become rigid at its end.
     std::vector<int> root_before(x0_.size());
     for (size_t i = 0; i < x0_.size(); ++i) root_before[i] = zones.find(static_cast<int>(i));
-    for (size_t k = 0; k < pairs_.size(); ++k) {
-      if (retired[k] || !needs_test(k)) continue;
+    // Velocities do not change within a sweep: the tests may run concurrently, the zones merge in pair order.
+    to_test.clear();
+    for (size_t k = 0; k < pairs_.size(); ++k)
+      if (!retired[k] && needs_test(k)) to_test.push_back(k);
+    precompute_hits(to_test, dt);
+    stats.ccd_candidate_pairs += static_cast<long>(to_test.size());
+    for (size_t k : to_test) {
       double t;
-      ++stats.ccd_candidate_pairs;
-      if (!ccd_hit(pairs_[k], dt, t)) continue;
+      if (hit_[k] == kUntested) hit_[k] = ccd_hit(pairs_[k], dt, t) ? kHit : kMiss;
+      if (hit_[k] != kHit) continue;
       const Tri& tr = tris_[pairs_[k].tri];
       const int p = pairs_[k].particle;
       const bool one_zone = root_before[p] == root_before[tr[0]] && root_before[p] == root_before[tr[1]] &&
@@ -479,13 +624,52 @@ void Coupler::failsafe(double dt, CouplingStats& stats) {
       }
       for (int i : g) {
         reprojected_in[i] = iteration;
-        if (!still_in_reserved_box(i, dt)) pairs_stale_ = true;
+        if (!still_in_reserved_box(i, dt)) (slot_[i] >= 0 ? requery_ : stale_vertices_).push_back(i);
       }
     }
   }
   std::vector<int> size(x0_.size(), 0);
   for (size_t i = 0; i < x0_.size(); ++i) ++size[zones.find(static_cast<int>(i))];
   stats.failsafe_zones = std::count_if(size.begin(), size.end(), [](int s) { return s > 1; });
+}
+
+// The bodies' points into the global arrays, checked.
+void Coupler::gather(std::span<const BodyView> bodies, double dt) {
+  size_t points = 0, triangles = 0;
+  for (const BodyView& body : bodies) points += body.x0.size(), triangles += body.triangles.size();
+  x0_.resize(points), v_.resize(points), w_.resize(points), body_of_.resize(points), slot_.resize(points);
+  tris_.clear(), particles_.clear(), offset_.clear();
+  tris_.reserve(triangles);
+  int off = 0;
+  for (size_t b = 0; b < bodies.size(); ++b) {
+    const BodyView& body = bodies[b];
+    const std::string name = "body " + std::to_string(b);
+    if (body.x1.size() != body.x0.size() || body.inv_mass.size() != body.x0.size())
+      throw std::invalid_argument(name + ": x0, x1 and inv_mass must have the same length");
+    offset_.push_back(off);
+    const bool particles = body.triangles.empty();
+    for (size_t i = 0; i < body.x0.size(); ++i) {
+      if (!body.x0[i].allFinite() || !body.x1[i].allFinite())
+        throw std::invalid_argument(name + ": position " + std::to_string(i) + " is not finite");
+      if (!(body.inv_mass[i] >= 0) || !std::isfinite(body.inv_mass[i]))
+        throw std::invalid_argument(name + ": inverse mass " + std::to_string(i) + " must be >= 0");
+      const size_t g = off + i;
+      x0_[g] = body.x0[i];
+      v_[g] = (body.x1[i] - body.x0[i]) / dt;
+      w_[g] = body.inv_mass[i];
+      body_of_[g] = static_cast<int>(b);
+      slot_[g] = particles ? static_cast<int>(particles_.size() + i) : -1;
+    }
+    for (const Tri& t : body.triangles) {
+      for (int i : t)
+        if (i < 0 || i >= static_cast<int>(body.x0.size()))
+          throw std::invalid_argument(name + ": triangle index " + std::to_string(i) + " out of range");
+      tris_.push_back({t[0] + off, t[1] + off, t[2] + off});
+    }
+    if (particles)
+      for (size_t i = 0; i < body.x0.size(); ++i) particles_.push_back(off + static_cast<int>(i));
+    off += static_cast<int>(body.x0.size());
+  }
 }
 
 CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
@@ -497,36 +681,12 @@ CouplingResult Coupler::couple(std::span<const BodyView> bodies, double dt) {
   kinematic_work_ = 0;
 
   auto t0 = Clock::now();
-  x0_.clear(), v_.clear(), w_.clear(), body_of_.clear(), offset_.clear(), tris_.clear(), particles_.clear();
-  for (size_t b = 0; b < bodies.size(); ++b) {
-    const BodyView& body = bodies[b];
-    const std::string name = "body " + std::to_string(b);
-    if (body.x1.size() != body.x0.size() || body.inv_mass.size() != body.x0.size())
-      throw std::invalid_argument(name + ": x0, x1 and inv_mass must have the same length");
-    const int off = static_cast<int>(x0_.size());
-    offset_.push_back(off);
-    for (size_t i = 0; i < body.x0.size(); ++i) {
-      if (!body.x0[i].allFinite() || !body.x1[i].allFinite())
-        throw std::invalid_argument(name + ": position " + std::to_string(i) + " is not finite");
-      if (!(body.inv_mass[i] >= 0) || !std::isfinite(body.inv_mass[i]))
-        throw std::invalid_argument(name + ": inverse mass " + std::to_string(i) + " must be >= 0");
-      x0_.push_back(body.x0[i]);
-      v_.push_back((body.x1[i] - body.x0[i]) / dt);
-      w_.push_back(body.inv_mass[i]);
-      body_of_.push_back(static_cast<int>(b));
-    }
-    for (const Tri& t : body.triangles) {
-      for (int i : t)
-        if (i < 0 || i >= static_cast<int>(body.x0.size()))
-          throw std::invalid_argument(name + ": triangle index " + std::to_string(i) + " out of range");
-      tris_.push_back({t[0] + off, t[1] + off, t[2] + off});
-    }
-    if (body.triangles.empty())
-      for (size_t i = 0; i < body.x0.size(); ++i) particles_.push_back(off + static_cast<int>(i));
-  }
+  gather(bodies, dt);
   v_in_ = v_;
   if (params_.report_reactions) reaction_.assign(x0_.size(), Vec3::Zero());
   changed_in_pass_.assign(x0_.size(), 0);
+  moved_in_.assign(x0_.size(), 0);
+  epoch_ = 0;
   pass_ = 0;
 
   broad_phase(dt);

@@ -3,9 +3,10 @@
 // meshes), following "Boundary Handling at Cloth-Fluid Contact" (Huber et al. 2015) §3.
 #include <span>
 #include <string>
+#include <unordered_set>
 #include <vector>
 
-#include "drench/geometry/spatial_hash.hpp"
+#include "drench/geometry/box_index.hpp"
 #include "drench/geometry/vec.hpp"
 
 namespace drench {
@@ -53,7 +54,8 @@ struct PhaseSeconds {
 struct CouplingStats {
   PhaseSeconds seconds;
   long candidate_pairs = 0;      // particle-triangle pairs from the broad phase
-  int broad_phases = 0;          // 1, plus one for each time impulses moved points off their reserved boxes
+  int broad_phases = 0;          // 1, plus one for each time impulses moved mesh vertices off their reserved boxes
+  long requeried_points = 0;     // particles requeried locally after impulses moved them off their reserved boxes
   long proximity_pairs = 0;      // pairs within h at the window start
   long contacts = 0;             // pairs that received a normal impulse
   long ccd_candidate_pairs = 0;  // narrow-phase CCD tests, summed over passes
@@ -125,11 +127,15 @@ class Coupler {
     double dvn = 0;  // normal velocity change of the current sweep
   };
 
+  void gather(std::span<const BodyView> bodies, double dt);
   void broad_phase(double dt);
+  void collect_pairs();
+  void find_proximity();
   void repulsion(double dt, CouplingStats& stats);
   bool ccd_pass(double dt, CouplingStats& stats);
-  void refresh_pairs(double dt, CouplingStats& stats);
+  bool refresh_pairs(double dt, CouplingStats& stats);
   bool ccd_hit(const Pair& pair, double dt, double& t) const;
+  double reach_within_window(const Pair& pair, double dt) const;
   void respond_to_hit(const Pair& pair, double t, double dt);
   double eta() const { return params_.ccd_tolerance * params_.thickness; }
   bool tangential_on() const { return params_.slip == Slip::no_slip || params_.friction > 0; }
@@ -139,9 +145,14 @@ class Coupler {
   double effective_inverse_mass(int p, int tri, const Vec3& b) const;
   Vec3 relative_velocity(int p, int tri, const Vec3& b) const;
   bool still_in_reserved_box(int point, double dt) const;
+  bool renew_reserved_box(int point, double dt);
   void requery_particles(double dt);
+  void add_pair(int p, int tri);
   Aabb reserved_box(int point, double dt) const;
+  Aabb triangle_box(int tri) const;
   bool changed_since(const Pair& pair, int pass) const;
+  bool moved_in_epoch(const Pair& pair) const;
+  void precompute_hits(const std::vector<size_t>& which, double dt);
 
   CouplingParams params_;
   // Global arrays over the points of all bodies, rebuilt per window.
@@ -150,14 +161,27 @@ class Coupler {
   std::vector<int> body_of_, offset_;
   std::vector<Tri> tris_;       // global point indices
   std::vector<int> particles_;  // global indices of particle-body points
-  std::vector<Aabb> reserved_;  // per point: the box its motion may use without a new broad phase
-  std::vector<Aabb> tri_boxes_;
-  std::vector<Pair> pairs_;
+  std::vector<int> slot_;       // per point: its position in particles_, -1 for a mesh vertex
+  std::vector<Aabb> reserved_;  // per point: the box its motion may use without a new query
+  std::vector<Aabb> tri_boxes_;  // per triangle: the reserved boxes of its vertices, inflated by h
+  std::vector<Pair> pairs_;      // the broad phase's pairs (per particle by ascending triangle), then requeries'
   size_t pairs_from_broad_phase_ = 0;
-  SpatialHash hash_;
-  bool pairs_stale_ = false;                     // a mesh vertex left its reserved box: redo the broad phase
+  // Kept across windows: the triangles' boxes change a little per window and the index re-inserts only
+  // those that left their fat boxes (BoxIndex).
+  BoxIndex tri_index_;
+  std::vector<std::vector<Pair>> chunk_pairs_;       // per thread chunk, joined in order
+  std::vector<std::vector<Contact>> chunk_contacts_;
+  std::unordered_set<uint64_t> extra_pairs_;         // keys of the pairs that requeries added
   std::vector<int> requery_;                     // particles that left their reserved boxes
+  std::vector<int> stale_vertices_;              // mesh vertices that left their reserved boxes
   std::vector<std::pair<int, int>> pair_range_;  // per particle: its pairs in pairs_ from the broad phase
+  // CCD tests run concurrently with the velocities at the start of a pass and are then applied in pair
+  // order; a pair with a point that an earlier hit of the same pass moved is tested again (the serial
+  // result, whatever the thread count).
+  std::vector<char> hit_;
+  std::vector<double> hit_t_;
+  std::vector<int> moved_in_;  // per point: the epoch in which an impulse last changed its velocity
+  int epoch_ = 0;
   std::vector<int> changed_in_pass_;             // per point: the last CCD pass that changed its velocity
   int pass_ = 0;                                 // current CCD pass (repulsion counts as pass 0)
   Vec3 external_impulse_ = Vec3::Zero();

@@ -4,6 +4,8 @@
 #include <boost/multiprecision/cpp_int.hpp>
 #include <cmath>
 
+#include "drench/coupling/parallel.hpp"
+
 namespace drench {
 namespace {
 
@@ -264,7 +266,10 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
   std::sort(particles.begin(), particles.end(), by_lo);
   std::sort(triangles.begin(), triangles.end(), by_lo);
 
-  std::vector<char> leaked(particles.size(), 0);
+  // The sweep collects each particle's triangles whose boxes overlap its own; the tests then run for
+  // chunks of particles concurrently and are summed in particle order.
+  std::vector<size_t> first(particles.size() + 1, 0);
+  std::vector<uint32_t> candidates;
   std::vector<size_t> active;
   size_t next_tri = 0;
   for (size_t pi = 0; pi < particles.size(); ++pi) {
@@ -273,24 +278,37 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
       active.push_back(next_tri++);
     // Drop triangles that end before this particle starts: later particles start later still.
     std::erase_if(active, [&](size_t t) { return triangles[t].box.hi[axis] < p.box.lo[axis]; });
-    for (size_t t : active) {
-      const Item& tri = triangles[t];
-      if (!tri.box.overlaps(p.box) || leaked[pi]) continue;
-      ++report.pairs_tested;
-      const BodyView& pb = bodies[p.body];
-      const BodyView& mb = bodies[tri.body];
-      const Tri& v = mb.triangles[tri.index];
-      const Vec3 &p0 = pb.x0[p.index], &p1 = pb.x1[p.index];
-      const Vec3 &a0 = mb.x0[v[0]], &b0 = mb.x0[v[1]], &c0 = mb.x0[v[2]];
-      const Vec3 &a1 = mb.x1[v[0]], &b1 = mb.x1[v[1]], &c1 = mb.x1[v[2]];
-      if (float_filter_clears(p0, a0, b0, c0, p1, a1, b1, c1)) continue;
-      ++report.exact_tests;
-      if (exact_point_triangle_touch(p0, a0, b0, c0, p1, a1, b1, c1)) {
-        leaked[pi] = 1;
-        ++report.leaks;
-        report.leaking.push_back({p.body, p.index});
-      }
-    }
+    for (size_t t : active)
+      if (triangles[t].box.overlaps(p.box)) candidates.push_back(static_cast<uint32_t>(t));
+    first[pi + 1] = candidates.size();
+  }
+  std::vector<char> leaked(particles.size(), 0);
+  std::vector<long> tested(particles.size(), 0), exact(particles.size(), 0);
+  parallel::for_each_index(
+      particles.size(),
+      [&](size_t pi) {
+        const Item& p = particles[pi];
+        const BodyView& pb = bodies[p.body];
+        const Vec3 &p0 = pb.x0[p.index], &p1 = pb.x1[p.index];
+        for (size_t k = first[pi]; k < first[pi + 1] && !leaked[pi]; ++k) {
+          const Item& tri = triangles[candidates[k]];
+          ++tested[pi];
+          const BodyView& mb = bodies[tri.body];
+          const Tri& v = mb.triangles[tri.index];
+          const Vec3 &a0 = mb.x0[v[0]], &b0 = mb.x0[v[1]], &c0 = mb.x0[v[2]];
+          const Vec3 &a1 = mb.x1[v[0]], &b1 = mb.x1[v[1]], &c1 = mb.x1[v[2]];
+          if (float_filter_clears(p0, a0, b0, c0, p1, a1, b1, c1)) continue;
+          ++exact[pi];
+          if (exact_point_triangle_touch(p0, a0, b0, c0, p1, a1, b1, c1)) leaked[pi] = 1;
+        }
+      },
+      64);
+  for (size_t pi = 0; pi < particles.size(); ++pi) {
+    report.pairs_tested += tested[pi];
+    report.exact_tests += exact[pi];
+    if (!leaked[pi]) continue;
+    ++report.leaks;
+    report.leaking.push_back({particles[pi].body, particles[pi].index});
   }
   return report;
 }

@@ -88,17 +88,20 @@ double point_triangle_distance_lower_bound(const Vec3& p, const Vec3& a, const V
   return std::max(face_or_edges, thin);
 }
 
-CcdHit point_triangle_ccd(const PointTriangleMotion& m, double eta, int max_depth, int max_intervals) {
-  // Everything relative to vertex a: translation-invariant and better conditioned.
-  const Vec3 P0 = m.p0 - m.a0, B0 = m.b0 - m.a0, C0 = m.c0 - m.a0;
-  const Vec3 P1 = m.p1 - m.a1, B1 = m.b1 - m.a1, C1 = m.c1 - m.a1;
+namespace {
 
-  // Quick rejection by boxes of the relative motion (the point against the triangle that contains the
-  // origin at all times), inflated by eta and by rounding.
-  const double scale =
-      std::max({P0.lpNorm<Eigen::Infinity>(), P1.lpNorm<Eigen::Infinity>(), B0.lpNorm<Eigen::Infinity>(),
-                B1.lpNorm<Eigen::Infinity>(), C0.lpNorm<Eigen::Infinity>(), C1.lpNorm<Eigen::Infinity>()});
-  {
+// The motion relative to vertex a: translation-invariant and better conditioned.
+struct RelativeMotion {
+  Vec3 P0, B0, C0, P1, B1, C1;
+  double scale;  // largest coordinate of the relative motion
+  explicit RelativeMotion(const PointTriangleMotion& m)
+      : P0(m.p0 - m.a0), B0(m.b0 - m.a0), C0(m.c0 - m.a0), P1(m.p1 - m.a1), B1(m.b1 - m.a1), C1(m.c1 - m.a1) {
+    scale = std::max({P0.lpNorm<Eigen::Infinity>(), P1.lpNorm<Eigen::Infinity>(), B0.lpNorm<Eigen::Infinity>(),
+                      B1.lpNorm<Eigen::Infinity>(), C0.lpNorm<Eigen::Infinity>(), C1.lpNorm<Eigen::Infinity>()});
+  }
+  // Boxes of the relative motion (the point against the triangle that contains the origin at all times),
+  // inflated by eta and by rounding, are apart.
+  bool boxes_apart(double eta) const {
     Aabb tri;
     tri.add(Vec3::Zero());
     tri.add(B0);
@@ -106,9 +109,21 @@ CcdHit point_triangle_ccd(const PointTriangleMotion& m, double eta, int max_dept
     tri.add(C0);
     tri.add(C1);
     tri.inflate(eta + 8 * u * scale);
-    Aabb pt = swept_box(P0, P1);
-    if (!tri.overlaps(pt)) return {};
+    return !tri.overlaps(swept_box(P0, P1));
   }
+};
+
+}  // namespace
+
+bool point_triangle_boxes_apart(const PointTriangleMotion& m, double eta) {
+  return RelativeMotion(m).boxes_apart(eta);
+}
+
+CcdHit point_triangle_ccd(const PointTriangleMotion& m, double eta, int max_depth, int max_intervals) {
+  const RelativeMotion rel(m);
+  if (rel.boxes_apart(eta)) return {};  // quick rejection
+  const Vec3 &P0 = rel.P0, &B0 = rel.B0, &C0 = rel.C0, &P1 = rel.P1, &B1 = rel.B1, &C1 = rel.C1;
+  const double scale = rel.scale;
 
   // Bernstein coefficients of the cubic f(t) = [B(t), C(t), P(t)]: the triple product is trilinear in the
   // three linearly moving vectors, so each coefficient is an average of endpoint triple products.

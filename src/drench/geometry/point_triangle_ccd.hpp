@@ -32,6 +32,10 @@ struct CcdHit {
 // plane just outside it), whose undecided intervals otherwise grow exponentially with the depth.
 CcdHit point_triangle_ccd(const PointTriangleMotion& m, double eta, int max_depth = 40, int max_intervals = 4096);
 
+// The first test point_triangle_ccd makes: true when the boxes of the relative motion, inflated by eta (and
+// rounding), are apart, and so no hit can be reported for any tolerance <= eta. Costs a few dozen flops.
+bool point_triangle_boxes_apart(const PointTriangleMotion& m, double eta);
+
 // Lower bound on the distance between point p and triangle (a, b, c), rigorous under the standard
 // rounding model: the true distance is never smaller than the returned value.
 double point_triangle_distance_lower_bound(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c);

@@ -83,6 +83,19 @@ std::vector<char> blocks_near_cloth(const BlockField& f, const ClothVisibility& 
   return near;
 }
 
+// Whether surface triangle `tri` meets a cloth triangle (candidates: scratch for the cloth's index).
+bool touches_cloth(const SurfaceMesh& mesh, const Tri& tri, const ClothVisibility& cloth,
+                   std::vector<uint32_t>& candidates) {
+  const Vec3 &a = mesh.vertices[std::size_t(tri[0])], &b = mesh.vertices[std::size_t(tri[1])],
+             &c = mesh.vertices[std::size_t(tri[2])];
+  Aabb box;
+  box.add(a);
+  box.add(b);
+  box.add(c);
+  cloth.near(box, candidates);
+  return !candidates.empty() && cloth.intersects(a, b, c, candidates);
+}
+
 // The guarantee step: indices of the cubes whose triangles touch the cloth.
 std::vector<std::size_t> touching_cubes(const SurfaceMesh& mesh, const std::vector<std::size_t>& cube_of,
                                         const ClothVisibility& cloth, const Field& field, const NodeGrid& g) {
@@ -95,15 +108,7 @@ std::vector<std::size_t> touching_cubes(const SurfaceMesh& mesh, const std::vect
 #pragma omp for schedule(static) nowait
     for (std::ptrdiff_t t = 0; t < n; ++t) {
       if (!field.may_touch(g, cube_of[std::size_t(t)])) continue;
-      const Tri& tri = mesh.triangles[std::size_t(t)];
-      const Vec3 &a = mesh.vertices[std::size_t(tri[0])], &b = mesh.vertices[std::size_t(tri[1])],
-                 &c = mesh.vertices[std::size_t(tri[2])];
-      Aabb box;
-      box.add(a);
-      box.add(b);
-      box.add(c);
-      cloth.near(box, candidates);
-      if (!candidates.empty() && cloth.intersects(a, b, c, candidates))
+      if (touches_cloth(mesh, mesh.triangles[std::size_t(t)], cloth, candidates))
         local.push_back(cube_of[std::size_t(t)]);
     }
 #pragma omp critical
@@ -140,16 +145,7 @@ void guarantee(Field& field, const NodeGrid& grid, const ClothVisibility& cloth,
   // Without the repair, report triangles rather than cubes.
   std::size_t touching = 0;
   std::vector<uint32_t> candidates;
-  for (const Tri& tri : mesh.triangles) {
-    const Vec3 &a = mesh.vertices[std::size_t(tri[0])], &b = mesh.vertices[std::size_t(tri[1])],
-               &c = mesh.vertices[std::size_t(tri[2])];
-    Aabb box;
-    box.add(a);
-    box.add(b);
-    box.add(c);
-    cloth.near(box, candidates);
-    touching += cloth.intersects(a, b, c, candidates);
-  }
+  for (const Tri& tri : mesh.triangles) touching += touches_cloth(mesh, tri, cloth, candidates);
   st.touching_triangles = touching;
 }
 

@@ -252,6 +252,24 @@ TEST_F(LoadFrame, LastFrameIsTheLastEveryParticipantHas) {
   EXPECT_THROW(drench::load_frame(dir_, -2), std::invalid_argument);
 }
 
+// A run with `output.particles: ply` has no particle .vtk: its .ply frames (and .ply.series times) are drawn.
+TEST_F(LoadFrame, PlyOnlyParticleFramesAreDrawn) {
+  drench::FrameSeries water(dir_ / "frames", "water", drench::ParticleFormat::ply), cloth(dir_ / "frames", "cloth");
+  const std::vector<Vec3> p = {{0, 0, 0}, {0.01, 0, 0}, {0, 0.02, 0}}, v = {{1, 0, 0}, {0, 2, 0}, {0, 0, 3}};
+  for (int f = 0; f < 2; ++f) {
+    water.write_particles(f, 0.02 * f, p, v);
+    cloth.write_mesh(f, 0.02 * f, kSquare, kSquareTris);
+  }
+  ASSERT_FALSE(fs::exists(water.frame_file(1, ".vtk")));
+  const RenderScene last = drench::load_frame(dir_, -1);
+  EXPECT_EQ(last.frame, 1);
+  EXPECT_DOUBLE_EQ(last.time, 0.02);
+  ASSERT_EQ(last.particles.size(), 1u);
+  EXPECT_EQ(last.particles[0].positions, p);
+  EXPECT_EQ(last.particles[0].velocities, v);
+  ASSERT_EQ(last.meshes.size(), 1u);
+}
+
 TEST_F(LoadFrame, SaturationReadsFromAsciiVtkToo) {
   drench::FrameSeries cloth(dir_, "cloth");
   const std::vector<double> saturation = {0.1, 1.0 / 3.0, 0.7, 1.0};

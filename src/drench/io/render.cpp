@@ -25,8 +25,13 @@ namespace fs = std::filesystem;
 struct ParticipantFrames {
   std::map<int, bool> has_vtk;  // frame -> a .vtk exists
   std::map<int, bool> has_obj;  // frame -> an .obj exists
+  std::map<int, bool> has_ply;  // frame -> a .ply exists (particles written as PLY only or both)
   bool mesh() const { return !has_obj.empty(); }
-  bool has(int frame) const { return (mesh() ? has_obj : has_vtk).count(frame) > 0; }
+  // A particle participant's frames: its .vtk files, or its .ply files when it has no .vtk (output.particles
+  // ply).
+  const std::map<int, bool>& frames() const { return mesh() ? has_obj : has_vtk.empty() ? has_ply : has_vtk; }
+  const char* extension() const { return mesh() ? ".obj" : has_vtk.empty() ? ".ply" : ".vtk"; }
+  bool has(int frame) const { return frames().count(frame) > 0; }
 };
 
 // `<participant>_<frame, 5 or more digits>` -> (participant, frame); false for any other stem.
@@ -47,11 +52,12 @@ std::map<std::string, ParticipantFrames> scan_frames(const fs::path& frames_dir)
   for (fs::directory_iterator it(frames_dir, ec), end; !ec && it != end; it.increment(ec)) {
     const fs::path& p = it->path();
     const std::string ext = p.extension().string();
-    if (ext != ".vtk" && ext != ".obj") continue;
+    if (ext != ".vtk" && ext != ".obj" && ext != ".ply") continue;
     std::string participant;
     int frame = 0;
     if (!parse_frame_stem(p.stem().string(), participant, frame)) continue;
-    (ext == ".vtk" ? out[participant].has_vtk : out[participant].has_obj)[frame] = true;
+    ParticipantFrames& f = out[participant];
+    (ext == ".vtk" ? f.has_vtk : ext == ".obj" ? f.has_obj : f.has_ply)[frame] = true;
   }
   if (ec) throw std::runtime_error(frames_dir.string() + ": cannot list the directory: " + ec.message());
   return out;
@@ -63,9 +69,11 @@ fs::path frame_file(const fs::path& frames_dir, const std::string& participant, 
   return frames_dir / (participant + digits + ext);
 }
 
-// The time of `file_name` in `<participant>.vtk.series`, NaN when there is no series or it lacks the file.
-double series_time(const fs::path& frames_dir, const std::string& participant, const std::string& file_name) {
-  const fs::path series = frames_dir / (participant + ".vtk.series");
+// The time of `file_name` in `<participant><series>` (".vtk.series", ".ply.series"), NaN when there is no
+// series or it lacks the file.
+double series_time(const fs::path& frames_dir, const std::string& participant, const std::string& file_name,
+                   const char* series_extension = ".vtk.series") {
+  const fs::path series = frames_dir / (participant + series_extension);
   if (!fs::exists(series)) return std::numeric_limits<double>::quiet_NaN();
   for (const FrameSeries::Entry& e : read_series(series))
     if (e.name == file_name) return e.time;
@@ -446,11 +454,11 @@ RenderScene load_frame(const fs::path& dir, int frame) {
   const fs::path frames_dir = fs::is_directory(dir / "frames") ? dir / "frames" : dir;
   const auto participants = scan_frames(frames_dir);
   if (participants.empty())
-    throw std::runtime_error(frames_dir.string() + ": no frame files (<participant>_<frame, 5 digits>.vtk)");
+    throw std::runtime_error(frames_dir.string() + ": no frame files (<participant>_<frame, 5 digits>.vtk, .ply or .obj)");
 
   if (frame == -1) {
     const ParticipantFrames& first = participants.begin()->second;
-    const auto& candidates = first.mesh() ? first.has_obj : first.has_vtk;
+    const auto& candidates = first.frames();
     for (auto it = candidates.rbegin(); it != candidates.rend() && frame == -1; ++it)
       if (std::all_of(participants.begin(), participants.end(),
                       [&](const auto& p) { return p.second.has(it->first); }))
@@ -461,12 +469,14 @@ RenderScene load_frame(const fs::path& dir, int frame) {
   RenderScene scene;
   scene.frame = frame;
   for (const auto& [name, files] : participants) {
-    const fs::path file = frame_file(frames_dir, name, frame, files.mesh() ? ".obj" : ".vtk");
+    const fs::path file = frame_file(frames_dir, name, frame, files.extension());
     if (!fs::is_regular_file(file))
       throw std::runtime_error(file.string() + ": missing (frame " + std::to_string(frame) +
                                " of participant '" + name + "')");
     const fs::path vtk = frame_file(frames_dir, name, frame, ".vtk");
-    if (std::isnan(scene.time)) scene.time = series_time(frames_dir, name, vtk.filename().string());
+    if (std::isnan(scene.time))
+      scene.time = file.extension() == ".ply" ? series_time(frames_dir, name, file.filename().string(), ".ply.series")
+                                              : series_time(frames_dir, name, vtk.filename().string());
     if (files.mesh()) {
       ObjMesh obj = read_mesh_obj(file);
       RenderMesh m{name, std::move(obj.vertices), std::move(obj.triangles), {}};
@@ -479,7 +489,7 @@ RenderScene load_frame(const fs::path& dir, int frame) {
       }
       scene.meshes.push_back(std::move(m));
     } else {
-      ParticleFrame pf = read_particles_vtk(file);
+      ParticleFrame pf = read_particles(file);
       if (pf.velocities.size() != pf.positions.size())
         throw std::runtime_error(file.string() + ": no velocity array");
       const double spacing = estimate_spacing(pf.positions);

@@ -89,6 +89,24 @@ void keep(std::vector<T>& a, const std::vector<std::uint32_t>& order) {
   a.swap(b);
 }
 
+// Akinci et al. 2012, eq. 4: out[b] = scale / sum_k W_bk over the boundary points (scale = gamma rho0), the
+// sum over `grid`, built over exactly these points.
+void akinci_pseudo_masses(const CubicSpline& kernel, const CellGrid& grid, std::span<const Eigen::Vector3d> points,
+                          double scale, double* out) {
+  const auto sorted = grid.sorted_positions();
+  const double H2 = kernel.support() * kernel.support();
+  const std::int64_t n = static_cast<std::int64_t>(points.size());
+#pragma omp parallel for schedule(static)
+  for (std::int64_t b = 0; b < n; ++b) {
+    double sum = 0;
+    grid.for_each_candidate(points[b], [&](std::uint32_t c) {
+      const double d2 = (sorted[c] - points[b]).squaredNorm();
+      if (d2 < H2) sum += kernel.W(std::sqrt(d2));
+    });
+    out[b] = scale / sum;
+  }
+}
+
 }  // namespace
 
 Solver::Solver(Params params)
@@ -193,19 +211,8 @@ void Solver::set_container(const Container& box) {
   const double gamma = planes / ls.w;
   bgrid_.build(xb_, kernel_.support());
   bgrid_.mark_near();
-  const auto bx = bgrid_.sorted_positions();
-  const double H2 = kernel_.support() * kernel_.support();
   psi_.assign(xb_.size(), 0.0);
-  const std::int64_t nb = static_cast<std::int64_t>(xb_.size());
-#pragma omp parallel for schedule(static)
-  for (std::int64_t b = 0; b < nb; ++b) {
-    double sum = 0;
-    bgrid_.for_each_candidate(xb_[b], [&](std::uint32_t c) {
-      const double d2 = (bx[c] - xb_[b]).squaredNorm();
-      if (d2 < H2) sum += kernel_.W(std::sqrt(d2));
-    });
-    psi_[b] = gamma * params_.density / sum;
-  }
+  akinci_pseudo_masses(kernel_, bgrid_, xb_, gamma * params_.density, psi_.data());
   walls_ = xb_.size();
   xe0_.clear(), vb_.clear(), impulse_ext_.clear();
 }
@@ -225,20 +232,10 @@ void Solver::set_external_boundary(std::span<const Eigen::Vector3d> x, std::span
   // Akinci et al. 2012, eq. 4, over the samples alone (a mesh near a container wall is another body), with
   // the container's gamma for one layer: a flat sample plane on the fluid's lattice gives the rest density.
   const LatticeSums ls = lattice_sums(kernel_, params_.spacing);
-  const double gamma = ls.plane_w[0] / ls.w, H2 = kernel_.support() * kernel_.support();
+  const double gamma = ls.plane_w[0] / ls.w;
   CellGrid grid;
   grid.build(xe0_, kernel_.support());
-  const auto sx = grid.sorted_positions();
-  const std::int64_t mm = static_cast<std::int64_t>(m);
-#pragma omp parallel for schedule(static)
-  for (std::int64_t k = 0; k < mm; ++k) {
-    double sum = 0;
-    grid.for_each_candidate(xe0_[k], [&](std::uint32_t c) {
-      const double d2 = (sx[c] - xe0_[k]).squaredNorm();
-      if (d2 < H2) sum += kernel_.W(std::sqrt(d2));
-    });
-    psi_[walls_ + k] = gamma * params_.density / sum;
-  }
+  akinci_pseudo_masses(kernel_, grid, xe0_, gamma * params_.density, psi_.data() + walls_);
   move_external_boundary();
 }
 

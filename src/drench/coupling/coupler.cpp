@@ -239,37 +239,40 @@ void Coupler::broad_phase(double dt) {
   pairs_from_broad_phase_ = pairs_.size();  // every pair is new to the CCD: changed_in_pass_ is all pass 0
 }
 
-// Each particle's triangles, by ascending index, particles in order: chunks of particles are queried
-// concurrently and joined in order.
+// Each particle's triangles, by ascending index, particles in order. The particles that may meet the mesh
+// are hashed afresh (two linear passes: they all move) and each triangle queries them: reading a few
+// particles per cell beats each particle reading the triangles of its cells. Chunks of triangles run
+// concurrently; their pairs are then counted out per particle in chunk order, so that each particle's
+// triangles stay ascending and the pairs are those of one serial loop.
 void Coupler::collect_pairs() {
-  Aabb all;  // particles outside every triangle's box skip the index
-  for (const Aabb& b : tri_boxes_) all.add(b.lo), all.add(b.hi);
-  const size_t n = particles_.size();
-  const int chunks = parallel::chunks_for(n);
-  chunk_pairs_.resize(chunks);
+  Aabb all;  // particles outside every triangle's box meet no triangle
+  double extent = 0;
+  for (const Aabb& b : tri_boxes_) all.add(b.lo), all.add(b.hi), extent += (b.hi - b.lo).maxCoeff();
+  near_.clear();
+  near_boxes_.clear();
+  for (size_t k = 0; k < particles_.size(); ++k)
+    if (all.overlaps(reserved_[particles_[k]])) near_.push_back(static_cast<int>(k)), near_boxes_.push_back(reserved_[particles_[k]]);
+  if (near_.empty()) return;
+  particle_hash_.build(near_boxes_, std::max(kParticleCellOverTriangle * extent / tri_boxes_.size(), 1e-12));
+  const size_t n = tri_boxes_.size();
+  const int chunks = parallel::chunks_for(n, 512);
+  chunk_found_.resize(chunks);
   parallel::for_chunks(n, chunks, [&](int c, size_t begin, size_t end) {
-    std::vector<Pair>& out = chunk_pairs_[c];
+    std::vector<std::pair<uint32_t, uint32_t>>& out = chunk_found_[c];  // (near particle, triangle)
     out.clear();
-    std::vector<uint32_t> found;
-    for (size_t k = begin; k < end; ++k) {
-      const int p = particles_[k];
-      const int first = static_cast<int>(out.size());
-      if (all.overlaps(reserved_[p])) {
-        found.clear();
-        tri_index_.query(reserved_[p], found);
-        for (uint32_t t : found) out.push_back({p, static_cast<int>(t)});
-      }
-      pair_range_[p] = {first, static_cast<int>(out.size())};  // within the chunk; shifted below
-    }
+    for (size_t t = begin; t < end; ++t)
+      particle_hash_.query(tri_boxes_[t], [&](uint32_t j) { out.emplace_back(j, static_cast<uint32_t>(t)); });
   });
-  for (int c = 0; c < chunks; ++c) {
-    const int shift = static_cast<int>(pairs_.size());
-    for (size_t k = parallel::chunk_begin(n, c, chunks); k < parallel::chunk_begin(n, c + 1, chunks); ++k) {
-      auto& r = pair_range_[particles_[k]];
-      r.first += shift, r.second += shift;
-    }
-    pairs_.insert(pairs_.end(), chunk_pairs_[c].begin(), chunk_pairs_[c].end());
-  }
+  near_first_.assign(near_.size() + 1, 0);
+  for (int c = 0; c < chunks; ++c)
+    for (const auto& [j, t] : chunk_found_[c]) ++near_first_[j + 1];
+  for (size_t j = 0; j < near_.size(); ++j) near_first_[j + 1] += near_first_[j];
+  pairs_.resize(near_first_.back());
+  std::vector<int> cursor(near_first_.begin(), near_first_.end() - 1);
+  for (int c = 0; c < chunks; ++c)
+    for (const auto& [j, t] : chunk_found_[c]) pairs_[cursor[j]++] = {particles_[near_[j]], static_cast<int>(t)};
+  for (size_t j = 0; j < near_.size(); ++j)
+    pair_range_[particles_[near_[j]]] = {static_cast<int>(near_first_[j]), static_cast<int>(near_first_[j + 1])};
 }
 
 // Proximity at the window's start (eq. 1): the closest-feature distance below h. Pairs are examined

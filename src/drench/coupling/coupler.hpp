@@ -7,6 +7,7 @@
 #include <vector>
 
 #include "drench/geometry/box_index.hpp"
+#include "drench/geometry/spatial_hash.hpp"
 #include "drench/geometry/vec.hpp"
 
 namespace drench {
@@ -169,7 +170,13 @@ class Coupler {
   // Kept across windows: the triangles' boxes change a little per window and the index re-inserts only
   // those that left their fat boxes (BoxIndex).
   BoxIndex tri_index_;
-  std::vector<std::vector<Pair>> chunk_pairs_;       // per thread chunk, joined in order
+  // The broad phase's hash of the particles near the mesh, rebuilt per window (collect_pairs).
+  static constexpr double kParticleCellOverTriangle = 1.0;  // its cell over the mean triangle box extent
+  SpatialHash particle_hash_;
+  std::vector<int> near_;                 // positions in particles_ of the particles near the mesh
+  std::vector<Aabb> near_boxes_;          // their reserved boxes
+  std::vector<size_t> near_first_;        // near particle j's pairs are pairs_[near_first_[j] .. [j + 1])
+  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> chunk_found_;  // per thread chunk of triangles
   std::vector<std::vector<Contact>> chunk_contacts_;
   std::unordered_set<uint64_t> extra_pairs_;         // keys of the pairs that requeries added
   std::vector<int> requery_;                     // particles that left their reserved boxes

@@ -241,47 +241,68 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
     int body, index;  // index: point for particles, triangle for meshes
   };
   std::vector<Item> particles, triangles;
+  Aabb mesh;  // a particle whose swept box misses every triangle's box touches none
   for (size_t b = 0; b < bodies.size(); ++b) {
     const BodyView& body = bodies[b];
-    if (body.triangles.empty()) {
-      for (size_t i = 0; i < body.x0.size(); ++i)
-        particles.push_back({swept_box(body.x0[i], body.x1[i]), int(b), int(i)});
-    } else {
-      for (size_t t = 0; t < body.triangles.size(); ++t) {
-        Aabb box;
-        for (int v : body.triangles[t]) box.add(body.x0[v]), box.add(body.x1[v]);
-        triangles.push_back({box, int(b), int(t)});
-      }
+    for (size_t t = 0; t < body.triangles.size(); ++t) {
+      Aabb box;
+      for (int v : body.triangles[t]) box.add(body.x0[v]), box.add(body.x1[v]);
+      triangles.push_back({box, int(b), int(t)});
+      mesh.add(box.lo), mesh.add(box.hi);
+    }
+  }
+  for (size_t b = 0; b < bodies.size(); ++b) {
+    const BodyView& body = bodies[b];
+    if (!body.triangles.empty()) continue;
+    for (size_t i = 0; i < body.x0.size(); ++i) {
+      const Aabb box = swept_box(body.x0[i], body.x1[i]);
+      if (box.overlaps(mesh)) particles.push_back({box, int(b), int(i)});
     }
   }
   LeakReport report;
   if (particles.empty() || triangles.empty()) return report;
 
-  // Sort and sweep along the axis on which the triangles spread most.
-  Vec3 lo = Vec3::Constant(INFINITY), hi = Vec3::Constant(-INFINITY);
-  for (const Item& t : triangles) lo = lo.cwiseMin(t.box.lo), hi = hi.cwiseMax(t.box.hi);
-  int axis;
-  (hi - lo).maxCoeff(&axis);
-  auto by_lo = [axis](const Item& a, const Item& b) { return a.box.lo[axis] < b.box.lo[axis]; };
-  std::sort(particles.begin(), particles.end(), by_lo);
-  std::sort(triangles.begin(), triangles.end(), by_lo);
-
-  // The sweep collects each particle's triangles whose boxes overlap its own; the tests then run for
-  // chunks of particles concurrently and are summed in particle order.
-  std::vector<size_t> first(particles.size() + 1, 0);
-  std::vector<uint32_t> candidates;
-  std::vector<size_t> active;
-  size_t next_tri = 0;
-  for (size_t pi = 0; pi < particles.size(); ++pi) {
-    const Item& p = particles[pi];
-    while (next_tri < triangles.size() && triangles[next_tri].box.lo[axis] <= p.box.hi[axis])
-      active.push_back(next_tri++);
-    // Drop triangles that end before this particle starts: later particles start later still.
-    std::erase_if(active, [&](size_t t) { return triangles[t].box.hi[axis] < p.box.lo[axis]; });
-    for (size_t t : active)
-      if (triangles[t].box.overlaps(p.box)) candidates.push_back(static_cast<uint32_t>(t));
-    first[pi + 1] = candidates.size();
+  // A uniform grid over the two axes on which the triangles spread most, about one triangle per cell:
+  // each triangle is listed in every cell its box covers, and a particle keeps a triangle only in the
+  // first cell both boxes cover, so that each overlapping pair is tested once.
+  const Vec3 extent = mesh.hi - mesh.lo;
+  int u = 0, w = 1;
+  for (int k = 1; k < 3; ++k)
+    if (extent[k] > extent[u]) u = k;
+  w = u == 0 ? 1 : 0;
+  for (int k = 0; k < 3; ++k)
+    if (k != u && extent[k] > extent[w]) w = k;
+  const double area = std::max(extent[u], 1e-300) * std::max(extent[w], 1e-300);
+  const double cell = std::sqrt(area / static_cast<double>(triangles.size()));
+  auto cells_along = [&](int axis) {
+    return static_cast<int>(std::clamp(std::ceil(extent[axis] / cell), 1.0, 4096.0));
+  };
+  const int nu = cells_along(u), nw = cells_along(w);
+  auto cell_of = [&](double x, int axis, int n) {
+    return static_cast<int>(std::clamp(std::floor((x - mesh.lo[axis]) / extent[axis] * n), 0.0, n - 1.0));
+  };
+  struct Range {
+    int u0, u1, w0, w1;
+  };
+  auto range_of = [&](const Aabb& box) {
+    return Range{cell_of(box.lo[u], u, nu), cell_of(box.hi[u], u, nu), cell_of(box.lo[w], w, nw),
+                 cell_of(box.hi[w], w, nw)};
+  };
+  std::vector<Range> tri_range(triangles.size());
+  std::vector<uint32_t> start(static_cast<size_t>(nu) * nw + 1, 0);
+  for (size_t t = 0; t < triangles.size(); ++t) {
+    const Range r = tri_range[t] = range_of(triangles[t].box);
+    for (int i = r.u0; i <= r.u1; ++i)
+      for (int j = r.w0; j <= r.w1; ++j) ++start[size_t(i) * nw + j + 1];
   }
+  for (size_t c = 0; c + 1 < start.size(); ++c) start[c + 1] += start[c];
+  std::vector<uint32_t> listed(start.back()), fill(start.begin(), start.end() - 1);
+  for (size_t t = 0; t < triangles.size(); ++t) {
+    const Range& r = tri_range[t];
+    for (int i = r.u0; i <= r.u1; ++i)
+      for (int j = r.w0; j <= r.w1; ++j) listed[fill[size_t(i) * nw + j]++] = static_cast<uint32_t>(t);
+  }
+
   std::vector<char> leaked(particles.size(), 0);
   std::vector<long> tested(particles.size(), 0), exact(particles.size(), 0);
   parallel::for_each_index(
@@ -290,17 +311,25 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
         const Item& p = particles[pi];
         const BodyView& pb = bodies[p.body];
         const Vec3 &p0 = pb.x0[p.index], &p1 = pb.x1[p.index];
-        for (size_t k = first[pi]; k < first[pi + 1] && !leaked[pi]; ++k) {
-          const Item& tri = triangles[candidates[k]];
-          ++tested[pi];
-          const BodyView& mb = bodies[tri.body];
-          const Tri& v = mb.triangles[tri.index];
-          const Vec3 &a0 = mb.x0[v[0]], &b0 = mb.x0[v[1]], &c0 = mb.x0[v[2]];
-          const Vec3 &a1 = mb.x1[v[0]], &b1 = mb.x1[v[1]], &c1 = mb.x1[v[2]];
-          if (float_filter_clears(p0, a0, b0, c0, p1, a1, b1, c1)) continue;
-          ++exact[pi];
-          if (exact_point_triangle_touch(p0, a0, b0, c0, p1, a1, b1, c1)) leaked[pi] = 1;
-        }
+        const Range r = range_of(p.box);
+        for (int i = r.u0; i <= r.u1 && !leaked[pi]; ++i)
+          for (int j = r.w0; j <= r.w1 && !leaked[pi]; ++j) {
+            const size_t c = size_t(i) * nw + j;
+            for (uint32_t k = start[c]; k < start[c + 1] && !leaked[pi]; ++k) {
+              const Item& tri = triangles[listed[k]];
+              const Range& tr = tri_range[listed[k]];
+              if (std::max(tr.u0, r.u0) != i || std::max(tr.w0, r.w0) != j) continue;  // met in an earlier cell
+              if (!tri.box.overlaps(p.box)) continue;
+              ++tested[pi];
+              const BodyView& mb = bodies[tri.body];
+              const Tri& v = mb.triangles[tri.index];
+              const Vec3 &a0 = mb.x0[v[0]], &b0 = mb.x0[v[1]], &c0 = mb.x0[v[2]];
+              const Vec3 &a1 = mb.x1[v[0]], &b1 = mb.x1[v[1]], &c1 = mb.x1[v[2]];
+              if (float_filter_clears(p0, a0, b0, c0, p1, a1, b1, c1)) continue;
+              ++exact[pi];
+              if (exact_point_triangle_touch(p0, a0, b0, c0, p1, a1, b1, c1)) leaked[pi] = 1;
+            }
+          }
       },
       64);
   for (size_t pi = 0; pi < particles.size(); ++pi) {

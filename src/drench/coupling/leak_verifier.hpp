@@ -1,6 +1,6 @@
 #pragma once
 // The independent leak verifier: counts particles whose final motion in a window touches a triangle's
-// final motion. It shares no code with the coupler's CCD: its own broad phase (sort and sweep), its own
+// final motion. It shares no code with the coupler's CCD: its own broad phase (a uniform 2D grid over the mesh's two widest axes), its own
 // filters, and exact integer arithmetic (Boost.Multiprecision) for every pair the filters cannot
 // clear, so a bug in the coupler cannot hide itself.
 #include <span>

@@ -99,15 +99,18 @@ void ClothVisibility::set_slab(NodeView& v) const {
   const double length = normal.norm();
   if (!(length > 0)) return;
   v.axis = normal / length;
-  // The candidates' boxes projected on the axis: they hold the triangles.
+  // The candidates' vertices projected on the axis: a triangle lies within its vertices' span. (Their
+  // boxes' span is as thick as the cloth is tilted against the axes, and most particles resting on a
+  // tilted cloth fell inside it.)
   double lo = inf, hi = -inf, scale = 0;
-  const Vec3 spread = v.axis.cwiseAbs();
   for (uint32_t f : v.triangles) {
-    const Aabb& b = boxes_[f];
-    const double mid = 0.5 * v.axis.dot(b.lo + b.hi), half = 0.5 * spread.dot(b.hi - b.lo);
-    lo = std::min(lo, mid - half);
-    hi = std::max(hi, mid + half);
-    scale = std::max({scale, b.lo.cwiseAbs().maxCoeff(), b.hi.cwiseAbs().maxCoeff()});
+    for (int i : triangles_[f]) {
+      const Vec3& x = vertices_[std::size_t(i)];
+      const double t = v.axis.dot(x);
+      lo = std::min(lo, t);
+      hi = std::max(hi, t);
+      scale = std::max(scale, x.cwiseAbs().maxCoeff());
+    }
   }
   // Far above the rounding of a dot product of coordinates this large.
   const double margin = 1e-12 * (1 + scale + v.node.cwiseAbs().maxCoeff());

@@ -131,13 +131,21 @@ bool ClothVisibility::occluded(NodeView& v, const Vec3& particle, double d2) con
     if (v.bound2[k] > reach2 || !overlap(boxes_[f], seg)) return false;
     return hides(f, planes_[f].normal.dot(v.node - planes_[f].origin), v.node, particle, seg);
   };
-  // Neighbouring particles behind the cloth are mostly hidden by the same triangle: try it first.
-  if (v.last_hit < v.triangles.size() && hit(v.last_hit)) return true;
-  for (std::size_t k = 0; k < v.triangles.size(); ++k)
-    if (k != v.last_hit && hit(k)) {
-      v.last_hit = k;
+  // Neighbouring particles behind the cloth are mostly hidden by the same triangle, or by one next to it:
+  // try it first, then outwards from it (candidates are in mesh order, which keeps neighbours close).
+  const std::size_t n = v.triangles.size(), start = v.last_hit < n ? v.last_hit : 0;
+  if (n == 0) return false;
+  if (hit(start)) return true;
+  for (std::size_t d = 1; d <= std::max(start, n - 1 - start); ++d) {
+    if (start + d < n && hit(start + d)) {
+      v.last_hit = start + d;
       return true;
     }
+    if (d <= start && hit(start - d)) {
+      v.last_hit = start - d;
+      return true;
+    }
+  }
   return false;
 }
 

@@ -139,10 +139,17 @@ bool Coupler::changed_since(const Pair& pr, int pass) const {
          changed_in_pass_[t[1]] >= pass || changed_in_pass_[t[2]] >= pass;
 }
 
+// The room a point's box leaves around its candidate path, for what impulses change before the point must
+// be requeried (in h, and in its path's length). A particle that leaves its box is requeried alone, so its
+// room is small. A mesh vertex that leaves its box takes a fresh broad phase: on a light cloth under a jet
+// (examples/jet_on_cloth.json) a room of 0.1 took 2.6 broad phases per window and a room of 1 took 1.02, at
+// twice the candidate pairs (the same CCD tests, the same results). A vertex of inverse mass 0 is never
+// moved by an impulse.
 Aabb Coupler::reserved_box(int i, double dt) const {
   const Vec3 end = x0_[i] + dt * v_[i];
   Aabb box = swept_box(x0_[i], end);
-  box.inflate(0.1 * params_.thickness + 0.1 * (end - x0_[i]).norm());
+  const double room = slot_[i] < 0 && w_[i] > 0 ? 1.0 : 0.1;
+  box.inflate(room * (params_.thickness + (end - x0_[i]).norm()));
   return box;
 }
 

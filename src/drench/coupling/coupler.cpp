@@ -8,7 +8,6 @@
 #include <stdexcept>
 
 #include "drench/coupling/parallel.hpp"
-
 #include "drench/geometry/point_triangle_ccd.hpp"
 #include "drench/geometry/point_triangle_distance.hpp"
 
@@ -233,7 +232,8 @@ void Coupler::broad_phase(double dt) {
   // Each point may move a little off its candidate path (impulses) before it must be requeried.
   parallel::for_each_index(n, [&](size_t i) { reserved_[i] = reserved_box(static_cast<int>(i), dt); });
   tri_boxes_.resize(tris_.size());
-  parallel::for_each_index(tris_.size(), [&](size_t t) { tri_boxes_[t] = triangle_box(static_cast<int>(t)); });
+  parallel::for_each_index(tris_.size(),
+                           [&](size_t t) { tri_boxes_[t] = triangle_box(static_cast<int>(t)); });
   pairs_.clear();
   requery_.clear();
   stale_vertices_.clear();
@@ -258,7 +258,8 @@ void Coupler::collect_pairs() {
   near_.clear();
   near_boxes_.clear();
   for (size_t k = 0; k < particles_.size(); ++k)
-    if (all.overlaps(reserved_[particles_[k]])) near_.push_back(static_cast<int>(k)), near_boxes_.push_back(reserved_[particles_[k]]);
+    if (all.overlaps(reserved_[particles_[k]]))
+      near_.push_back(static_cast<int>(k)), near_boxes_.push_back(reserved_[particles_[k]]);
   if (near_.empty()) return;
   particle_hash_.build(near_boxes_, std::max(kParticleCellOverTriangle * extent / tri_boxes_.size(), 1e-12));
   const size_t n = tri_boxes_.size();
@@ -277,9 +278,11 @@ void Coupler::collect_pairs() {
   pairs_.resize(near_first_.back());
   std::vector<int> cursor(near_first_.begin(), near_first_.end() - 1);
   for (int c = 0; c < chunks; ++c)
-    for (const auto& [j, t] : chunk_found_[c]) pairs_[cursor[j]++] = {particles_[near_[j]], static_cast<int>(t)};
+    for (const auto& [j, t] : chunk_found_[c])
+      pairs_[cursor[j]++] = {particles_[near_[j]], static_cast<int>(t)};
   for (size_t j = 0; j < near_.size(); ++j)
-    pair_range_[particles_[near_[j]]] = {static_cast<int>(near_first_[j]), static_cast<int>(near_first_[j + 1])};
+    pair_range_[particles_[near_[j]]] = {static_cast<int>(near_first_[j]),
+                                         static_cast<int>(near_first_[j + 1])};
 }
 
 // Proximity at the window's start (eq. 1): the closest-feature distance below h. Pairs are examined
@@ -397,7 +400,8 @@ bool Coupler::ccd_hit(const Pair& pr, double dt, double& t) const {
   const double reach = params_.ccd == CcdMode::automatic ? reach_within_window(pr, dt) : 0;
   const double plane = plane_distance_lower_bound(m.p0, m.a0, m.b0, m.c0);
   double tolerance = eta();
-  if (!(plane >= 2 * eta()) || (params_.ccd == CcdMode::automatic && !(plane - reach * (1 + 1e-12) > eta()))) {
+  if (!(plane >= 2 * eta()) ||
+      (params_.ccd == CcdMode::automatic && !(plane - reach * (1 + 1e-12) > eta()))) {
     const double d = point_triangle_distance_lower_bound(m.p0, m.a0, m.b0, m.c0);
     tolerance = std::min(eta(), 0.5 * std::max(d, 0.0));
     // ccd auto: skip the pair when the relative motion cannot close the gap at the start (conservative).

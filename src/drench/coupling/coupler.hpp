@@ -34,8 +34,8 @@ struct CouplingParams {
   // triangle tilts under the impulse and may end closer, but never within ccd_tolerance * h: the CCD passes
   // go on until no pair comes that close).
   double separation = 0.1;
-  double spring_cap = 0.1;  // Bridson's cap: one window's elastic impulse opens at most this * overlap
-  bool report_contacts = false;  // fill CouplingResult::contacts (wetting needs them); off costs nothing
+  double spring_cap = 0.1;        // Bridson's cap: one window's elastic impulse opens at most this * overlap
+  bool report_contacts = false;   // fill CouplingResult::contacts (wetting needs them); off costs nothing
   bool report_reactions = false;  // fill CouplingResult::reactions (implicit coupling); off costs nothing
 };
 
@@ -54,11 +54,12 @@ struct PhaseSeconds {
 
 struct CouplingStats {
   PhaseSeconds seconds;
-  long candidate_pairs = 0;      // particle-triangle pairs from the broad phase
-  int broad_phases = 0;          // 1, plus one for each time impulses moved mesh vertices off their reserved boxes
-  long requeried_points = 0;     // particles requeried locally after impulses moved them off their reserved boxes
-  long proximity_pairs = 0;      // pairs within h at the window start
-  long contacts = 0;             // pairs that received a normal impulse
+  long candidate_pairs = 0;  // particle-triangle pairs from the broad phase
+  int broad_phases = 0;  // 1, plus one for each time impulses moved mesh vertices off their reserved boxes
+  long requeried_points =
+      0;                     // particles requeried locally after impulses moved them off their reserved boxes
+  long proximity_pairs = 0;  // pairs within h at the window start
+  long contacts = 0;         // pairs that received a normal impulse
   long ccd_candidate_pairs = 0;  // narrow-phase CCD tests, summed over passes
   long impacts = 0;              // CCD hits answered with an impulse
   int ccd_passes = 0;            // passes run
@@ -68,7 +69,7 @@ struct CouplingStats {
   double tangential_before = 0;  // sum over contacts of |relative tangential velocity| before correction
   double tangential_after = 0;   // ... after correction
   double min_distance = 0;       // min distance over contacts at the window's end (inf when none)
-  double kinematic_work = 0;     // J: work that moving points of inverse mass 0 (moving meshes) did on the rest
+  double kinematic_work = 0;  // J: work that moving points of inverse mass 0 (moving meshes) did on the rest
 };
 
 // Corrected velocity of one touched point.
@@ -82,7 +83,7 @@ struct Correction {
 struct ContactRecord {
   int particle_body, particle;
   int mesh_body;
-  Tri vertices;     // the triangle's vertex indices within mesh_body
+  Tri vertices;      // the triangle's vertex indices within mesh_body
   Vec3 barycentric;  // weights of the triangle point in contact
 };
 
@@ -98,7 +99,8 @@ struct CouplingResult {
   std::vector<std::vector<Reaction>> reactions;      // with report_reactions: per body, points of inverse
                                                      // mass 0 that got an impulse
   CouplingStats stats;
-  std::vector<ContactRecord> contacts;  // with CouplingParams::report_contacts: proximity pairs, then CCD hits
+  std::vector<ContactRecord>
+      contacts;  // with CouplingParams::report_contacts: proximity pairs, then CCD hits
 };
 
 // Runs one coupling window (DESIGN §1 steps 1-5): broad phase, proximity and repulsion impulses
@@ -160,12 +162,12 @@ class Coupler {
   std::vector<Vec3> x0_, v_, v_in_;
   std::vector<double> w_;
   std::vector<int> body_of_, offset_;
-  std::vector<Tri> tris_;       // global point indices
-  std::vector<int> particles_;  // global indices of particle-body points
-  std::vector<int> slot_;       // per point: its position in particles_, -1 for a mesh vertex
-  std::vector<Aabb> reserved_;  // per point: the box its motion may use without a new query
+  std::vector<Tri> tris_;        // global point indices
+  std::vector<int> particles_;   // global indices of particle-body points
+  std::vector<int> slot_;        // per point: its position in particles_, -1 for a mesh vertex
+  std::vector<Aabb> reserved_;   // per point: the box its motion may use without a new query
   std::vector<Aabb> tri_boxes_;  // per triangle: the reserved boxes of its vertices, inflated by h
-  std::vector<Pair> pairs_;      // the broad phase's pairs (per particle by ascending triangle), then requeries'
+  std::vector<Pair> pairs_;  // the broad phase's pairs (per particle by ascending triangle), then requeries'
   size_t pairs_from_broad_phase_ = 0;
   // Kept across windows: the triangles' boxes change a little per window and the index re-inserts only
   // those that left their fat boxes (BoxIndex).
@@ -173,12 +175,12 @@ class Coupler {
   // The broad phase's hash of the particles near the mesh, rebuilt per window (collect_pairs).
   static constexpr double kParticleCellOverTriangle = 1.0;  // its cell over the mean triangle box extent
   SpatialHash particle_hash_;
-  std::vector<int> near_;                 // positions in particles_ of the particles near the mesh
-  std::vector<Aabb> near_boxes_;          // their reserved boxes
-  std::vector<size_t> near_first_;        // near particle j's pairs are pairs_[near_first_[j] .. [j + 1])
+  std::vector<int> near_;           // positions in particles_ of the particles near the mesh
+  std::vector<Aabb> near_boxes_;    // their reserved boxes
+  std::vector<size_t> near_first_;  // near particle j's pairs are pairs_[near_first_[j] .. [j + 1])
   std::vector<std::vector<std::pair<uint32_t, uint32_t>>> chunk_found_;  // per thread chunk of triangles
   std::vector<std::vector<Contact>> chunk_contacts_;
-  std::unordered_set<uint64_t> extra_pairs_;         // keys of the pairs that requeries added
+  std::unordered_set<uint64_t> extra_pairs_;     // keys of the pairs that requeries added
   std::vector<int> requery_;                     // particles that left their reserved boxes
   std::vector<int> stale_vertices_;              // mesh vertices that left their reserved boxes
   std::vector<std::pair<int, int>> pair_range_;  // per particle: its pairs in pairs_ from the broad phase
@@ -189,8 +191,8 @@ class Coupler {
   std::vector<double> hit_t_;
   std::vector<int> moved_in_;  // per point: the epoch in which an impulse last changed its velocity
   int epoch_ = 0;
-  std::vector<int> changed_in_pass_;             // per point: the last CCD pass that changed its velocity
-  int pass_ = 0;                                 // current CCD pass (repulsion counts as pass 0)
+  std::vector<int> changed_in_pass_;  // per point: the last CCD pass that changed its velocity
+  int pass_ = 0;                      // current CCD pass (repulsion counts as pass 0)
   Vec3 external_impulse_ = Vec3::Zero();
   std::vector<Vec3> reaction_;  // per point of inverse mass 0: the impulse it received in this window
   double kinematic_work_ = 0;

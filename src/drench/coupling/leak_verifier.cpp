@@ -318,7 +318,8 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
             for (uint32_t k = start[c]; k < start[c + 1] && !leaked[pi]; ++k) {
               const Item& tri = triangles[listed[k]];
               const Range& tr = tri_range[listed[k]];
-              if (std::max(tr.u0, r.u0) != i || std::max(tr.w0, r.w0) != j) continue;  // met in an earlier cell
+              // Met in an earlier cell, or not at all.
+              if (std::max(tr.u0, r.u0) != i || std::max(tr.w0, r.w0) != j) continue;
               if (!tri.box.overlaps(p.box)) continue;
               ++tested[pi];
               const BodyView& mb = bodies[tri.body];

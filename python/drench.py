@@ -10,6 +10,12 @@ shared buffers (no copy on shared memory).
             c = p.advance()                                   # structured array: index, kind, value[3]
             touched = c[c["kind"] == drench.VELOCITY]         # v' of the touched points
             p.mass_changes(), p.emitted()                     # wetting: index, mass; position, velocity, mass
+            b = p.boundary_samples()                          # coupling.method boundary_particles: (m, 6)
+
+A fluid in the boundary-particle baseline (scene coupling.method "boundary_particles") counts the samples
+of the last advance() (positions b[:, :3], velocities b[:, 3:]) in its density and pressure during the next
+window, and fills p.reactions(m) ((m, 3), after that window's state(), before its advance()) with the impulse
+(N s) it put on each sample.
 
 Errors of the library (a refused declaration, a peer that died or stopped answering, an aborted session) raise
 drench.Error (drench.PeerFailed when a peer failed) with drench_last_error()'s text, which names the peer.
@@ -91,6 +97,8 @@ def _load():
         "drench_advance_apply": (i32, [P, ctypes.POINTER(dbl), ctypes.POINTER(dbl), ctypes.POINTER(u64)]),
         "drench_mass_changes": (i32, [P, ctypes.POINTER(ctypes.c_void_p), ctypes.POINTER(u64)]),
         "drench_emitted": (i32, [P, ctypes.POINTER(ctypes.c_void_p), ctypes.POINTER(u64)]),
+        "drench_boundary_samples": (i32, [P, pp_dbl, ctypes.POINTER(u64)]),
+        "drench_reactions": (i32, [P, u64, pp_dbl]),
         "drench_finalize": (None, [P]),
         "drench_last_error": (ctypes.c_char_p, []),
         "drench_version": (ctypes.c_char_p, []),
@@ -202,6 +210,23 @@ class Participant:
         address, count = ctypes.c_void_p(), ctypes.c_uint64()
         _check(_lib.drench_emitted(self._p, ctypes.byref(address), ctypes.byref(count)))
         return _records(address.value, count.value, EMISSION)
+
+    def boundary_samples(self):
+        """After advance, in scenes with coupling.method boundary_particles: the meshes' boundary samples for the
+        next window, an (m, 6) float64 read-only view (positions [:, :3] in m, velocities [:, 3:] in m/s) of the
+        library's memory, valid until the next advance; (0, 6) in other scenes and before the first advance."""
+        pointer, count = ctypes.POINTER(ctypes.c_double)(), ctypes.c_uint64()
+        _check(_lib.drench_boundary_samples(self._p, ctypes.byref(pointer), ctypes.byref(count)))
+        samples = _doubles(pointer, (count.value, 6))
+        samples.flags.writeable = False
+        return samples
+
+    def reactions(self, m):
+        """After this window's state(), before advance(): the (m, 3) float64 view of the buffer to fill with the
+        impulse (N s) the fluid put on each sample; m must be len(boundary_samples()) of the last advance."""
+        pointer = ctypes.POINTER(ctypes.c_double)()
+        _check(_lib.drench_reactions(self._p, m, ctypes.byref(pointer)))
+        return _doubles(pointer, (m, 3))
 
     def finalize(self):
         """Leaves the session (also done by the context manager and the destructor)."""

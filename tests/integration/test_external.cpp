@@ -1,6 +1,8 @@
 // External participants (solver "external") and the Python module (python/drench.py): the Python solver
 // dummy against drench-coupler stops on the C plate at the documented height; errors of the library reach
-// Python naming the peer; a Python fluid on a wet cloth takes the mass changes; `drench run examples/external_python.json` starts the Python fluid from its
+// Python naming the peer; a Python fluid on a wet cloth takes the mass changes; a Python fluid in the
+// boundary-particle baseline reads the cloth's samples and its reactions move the cloth (none: refused);
+// `drench run examples/external_python.json` starts the Python fluid from its
 // command (shm and dds) and the plate stops it; an external participant without a command is started from
 // the instructions drench run prints; bad external entries are refused, exit 2, naming the key.
 // Each test under a watchdog; every child reaped, no segment left.
@@ -12,6 +14,7 @@
 #include <sstream>
 
 #include "child_process.hpp"
+#include "drench/io/obj.hpp"
 
 namespace drench::test {
 namespace {
@@ -145,6 +148,129 @@ TEST(ExternalPython, a_python_fluid_loses_to_a_wet_cloth_what_the_cloth_absorbs)
   ASSERT_NE(at, std::string::npos) << log;
   EXPECT_NEAR(std::stod(log.substr(at + 11)) + absorbed, 0.1, 1e-12) << log;
   EXPECT_TRUE(leftover_segments("pywet-" + std::to_string(run.pid())).empty());
+}
+
+// The boundary-particle baseline with a Python fluid (tests/integration/boundary_fluid.py): no gravity, a
+// free 0.2 m x 0.2 m reference cloth of 2 x 2 cells at y = 0 sampled every 5 cm. The script checks in Python
+// what drench.Participant.boundary_samples() gives (none before the first advance; then 9 vertices + 12
+// axis-edge midpoints + 8 points on the diagonals' thirds + 8 triangle centroids = 37, on the cloth's plane,
+// at rest at first; a read-only view) and that reactions() refuses before state(), a wrong count, and a
+// finalized participant; it answers every sample with (0, J, 0) N s through reactions(). Here: the coupler
+// received what the script sent and gave it all to the free vertices, and the cloth's centre of mass moved by
+// what that momentum implies.
+constexpr double kBoundaryImpulse = -1e-6;  // N s per sample and window: 3.7e-5 N s a window on 4 g of cloth
+constexpr int kBoundaryWindows = 20, kBoundarySamples = 37;
+
+nlohmann::json python_boundary_scene(const std::vector<std::string>& extra) {
+  std::vector<std::string> command = {kPython, kSource + "/tests/integration/boundary_fluid.py", "{name}",
+                                      "{uri}"};
+  // The scene's cloth and spacing, for the script's expectations.
+  for (const char* a : {"--size", "0.2", "0.2", "--cells", "2", "2", "--spacing", "0.05"})
+    command.push_back(a);
+  command.insert(command.end(), {"--impulse", std::to_string(kBoundaryImpulse)});
+  command.insert(command.end(), extra.begin(), extra.end());
+  return {
+      {"name", "pyboundary"},
+      {"gravity", {0, 0, 0}},
+      {"time", {{"dt", 0.001}, {"end", 0.001 * kBoundaryWindows}, {"frame_every", kBoundaryWindows}}},
+      {"coupling", {{"method", "boundary_particles"}, {"boundary_spacing", 0.05}}},
+      {"participants",
+       {{{"name", "water"}, {"solver", "external"}, {"role", "fluid"}, {"command", command}},
+        {{"name", "cloth"},
+         {"solver", "cloth"},
+         {"pinned", "none"},
+         {"areal_density", 0.1},
+         {"response", "lumped"},  // the node masses take the impulses: Σ m δv = Σ J exactly
+         {"mesh",
+          {{"grid", {{"center", {0, 0, 0}}, {"size", {0.2, 0.2}}, {"cells", {2, 2}}, {"normal", "y"}}}}}}}}};
+}
+
+// The y of a mesh's centre of mass with the lumped masses of the reference cloth (Σ incident rest area / 3).
+double centre_of_mass_y(const ObjMesh& rest, const ObjMesh& now) {
+  std::vector<double> w(rest.vertices.size(), 0.0);
+  for (const Tri& t : rest.triangles) {
+    const double area =
+        0.5 *
+        (rest.vertices[t[1]] - rest.vertices[t[0]]).cross(rest.vertices[t[2]] - rest.vertices[t[0]]).norm();
+    for (int v : t) w[v] += area / 3;
+  }
+  double sum = 0, y = 0;
+  for (size_t v = 0; v < w.size(); ++v) sum += w[v], y += w[v] * now.vertices[v].y();
+  return y / sum;
+}
+
+TEST(ExternalPython, a_python_fluid_reads_the_boundary_samples_and_its_reactions_move_the_cloth) {
+  SKIP_WITHOUT_NUMPY();
+  Watchdog dog(60s, "python fluid in the boundary-particle baseline");
+  TempDir d("boundary");
+  Child run({kBin + "/drench", "run", d.write(python_boundary_scene({}), "boundary.json").string(), "--out",
+             (d.dir / "out").string(), "--quiet"},
+            d.dir / "run.log", {"OMP_NUM_THREADS=1"});
+  ASSERT_EQ(run.wait_for(50s), 0) << run.log();
+  std::ifstream in(d.dir / "out/logs/water.log");
+  const std::string log(std::istreambuf_iterator<char>(in), {});
+  const size_t at = log.find("sent J = [");
+  ASSERT_NE(at, std::string::npos) << log;
+  std::istringstream line(log.substr(at + 10));
+  Vec3 sent;
+  char comma;
+  line >> sent.x() >> comma >> sent.y() >> comma >> sent.z();
+  ASSERT_TRUE(line) << log;
+  // Every window but the first (no samples yet) answers all 37 samples.
+  const int windows = kBoundaryWindows - 1;
+  EXPECT_NEAR(sent.y(), windows * kBoundarySamples * kBoundaryImpulse, 1e-15) << log;
+  EXPECT_NE(log.find(" in 19 windows; 37 samples"), std::string::npos) << log;
+
+  const nlohmann::json sum = read_json(d.dir / "out/summary.json");
+  EXPECT_EQ(sum["coupling"]["method"], "boundary_particles");
+  const nlohmann::json& b = sum["boundary_particles"];
+  EXPECT_EQ(b["samples"], kBoundarySamples) << b.dump(2);
+  EXPECT_EQ(b["windows_with_reactions"], windows) << b.dump(2);
+  const auto vec = [](const nlohmann::json& j) {
+    return Vec3(j[0].get<double>(), j[1].get<double>(), j[2].get<double>());
+  };
+  EXPECT_LT((vec(b["fluid_impulse"]) - sent).norm(), 1e-12 * sent.norm()) << b.dump(2);
+  EXPECT_LT((vec(b["vertex_impulse"]) - sent).norm(), 1e-12 * sent.norm()) << b.dump(2);
+  EXPECT_LT((vec(b["free_vertex_impulse"]) - sent).norm(), 1e-12 * sent.norm())
+      << "no vertex is pinned: " << b.dump(2);
+
+  // The cloth (4 g, no gravity) gets J / 19 in each of windows 1..19 and keeps its momentum between them:
+  // its centre of mass ends dt (J / 19) (1 + 2 + ... + 19) / M = dt J 10 / M below y = 0 (1.76 mm).
+  const ObjMesh rest = read_mesh_obj(d.dir / "out/frames/cloth_00000.obj");
+  const ObjMesh end = read_mesh_obj(d.dir / "out/frames/cloth_00001.obj");
+  ASSERT_EQ(rest.vertices.size(), 9u);
+  EXPECT_EQ(centre_of_mass_y(rest, rest), 0.0);
+  const double mass = 0.1 * 0.2 * 0.2;
+  const double expected = 0.001 * sent.y() * 0.5 * (windows + 1) / mass;
+  EXPECT_NEAR(centre_of_mass_y(rest, end), expected, 1e-6 * std::abs(expected));
+  EXPECT_TRUE(leftover_segments("pyboundary-" + std::to_string(run.pid())).empty());
+}
+
+// The negative control: a Python fluid that reads the samples but reports no reactions stops the session
+// naming the field (the reactions of the test above are what kept it going), and the Python fluid gets the
+// coupler's word as drench.PeerFailed. drench run's exit code is that of the child it sees fail first: the
+// coupler's 2, or 1 when the cloth's 3 (the aborted session) comes first.
+TEST(ExternalPython, a_python_fluid_that_reports_no_reactions_is_refused) {
+  SKIP_WITHOUT_NUMPY();
+  Watchdog dog(60s, "python fluid without reactions");
+  TempDir d("no_reactions");
+  Child run(
+      {kBin + "/drench", "run", d.write(python_boundary_scene({"--no-reactions"}), "none.json").string(),
+       "--out", (d.dir / "out").string(), "--quiet"},
+      d.dir / "run.log", {"OMP_NUM_THREADS=1"});
+  const auto rc = run.wait_for(50s);
+  ASSERT_TRUE(rc) << run.log();
+  EXPECT_TRUE(*rc == 1 || *rc == 2) << *rc << ": " << run.log();
+  const std::string why = "participant 'water': field 'reactions' has 0 samples, the coupler sent 37";
+  EXPECT_NE(run.log().find(why), std::string::npos) << run.log();
+  std::ifstream coupler(d.dir / "out/logs/coupler.log"), water(d.dir / "out/logs/water.log");
+  EXPECT_NE(std::string(std::istreambuf_iterator<char>(coupler), {}).find("drench-coupler: " + why),
+            std::string::npos);
+  const std::string log(std::istreambuf_iterator<char>(water), {});
+  EXPECT_NE(log.find("water: drench.PeerFailed: drench-coupler aborted the session: " + why),
+            std::string::npos)
+      << log;
+  EXPECT_TRUE(leftover_segments("pyboundary-" + std::to_string(run.pid())).empty());
 }
 
 class ExternalRun : public ::testing::TestWithParam<std::string> {};

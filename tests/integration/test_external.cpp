@@ -248,8 +248,8 @@ TEST(ExternalPython, a_python_fluid_reads_the_boundary_samples_and_its_reactions
 
 // The negative control: a Python fluid that reads the samples but reports no reactions stops the session
 // naming the field (the reactions of the test above are what kept it going), and the Python fluid gets the
-// coupler's word as drench.PeerFailed. drench run's exit code is that of the child it sees fail first: the
-// coupler's 2, or 1 when the cloth's 3 (the aborted session) comes first.
+// coupler's word as drench.PeerFailed. drench run exits with the coupler's 2 (bad input on the wire), also
+// when the cloth, told that the session ended, exits first.
 TEST(ExternalPython, a_python_fluid_that_reports_no_reactions_is_refused) {
   SKIP_WITHOUT_NUMPY();
   Watchdog dog(60s, "python fluid without reactions");
@@ -260,7 +260,8 @@ TEST(ExternalPython, a_python_fluid_that_reports_no_reactions_is_refused) {
       d.dir / "run.log", {"OMP_NUM_THREADS=1"});
   const auto rc = run.wait_for(50s);
   ASSERT_TRUE(rc) << run.log();
-  EXPECT_TRUE(*rc == 1 || *rc == 2) << *rc << ": " << run.log();
+  EXPECT_EQ(*rc, 2) << run.log();
+  EXPECT_NE(run.log().find("drench run: drench-coupler failed with exit code 2"), std::string::npos) << run.log();
   const std::string why = "participant 'water': field 'reactions' has 0 samples, the coupler sent 37";
   EXPECT_NE(run.log().find(why), std::string::npos) << run.log();
   std::ifstream coupler(d.dir / "out/logs/coupler.log"), water(d.dir / "out/logs/water.log");

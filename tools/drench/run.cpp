@@ -287,6 +287,16 @@ void print_progress(const fs::path& out, Clock::time_point started, bool tty) {
   else std::cerr << "drench run: " << line << "\n";
 }
 
+// A participant that failed first may only have been told by the coupler that the session ended: when the
+// coupler fails too within a moment, its failure is the cause (its exit code and its log are the ones that
+// name what was wrong).
+void blame_the_coupler_first(std::vector<Process>& ps, Watched& w) {
+  if (!w.failed || w.failed == &ps[0] || !w.hung.empty()) return;
+  const auto t = Clock::now();
+  while (!ps[0].poll() && since(t) < 0.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  if (ps[0].status && *ps[0].status != 0) w.failed = &ps[0];
+}
+
 // Polls the children (ps[0] the coupler) until all are done, one fails, Ctrl-C comes, or the coupler is still
 // running `linger` after every participant ended well (stopped, or stuck after the last window: nobody else
 // would notice, and drench run would wait for ever).
@@ -323,6 +333,7 @@ Watched watch(std::vector<Process>& ps, const RunOptions& o, const fs::path& out
     std::this_thread::sleep_for(std::chrono::milliseconds(20));
   }
   if (tty && !o.quiet) std::cerr << "\n";
+  blame_the_coupler_first(ps, w);
   return w;
 }
 
@@ -421,8 +432,12 @@ std::vector<std::string> coupler_argv(const scene::Scene& s, const RunOptions& o
 // and keep their frames), then whoever is left. Returns the exit code and says why on stderr.
 int stop_after(const Watched& w, std::vector<Process>& ps, const fs::path& out) {
   ps[0].terminate();
-  const auto t = Clock::now();
+  auto t = Clock::now();
   while (!ps[0].poll() && since(t) < 1.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
+  // A daemon that ended the session told the participants so: they leave by themselves, saying why.
+  t = Clock::now();
+  auto running = [&] { return std::any_of(ps.begin() + 1, ps.end(), [](Process& p) { return !p.poll(); }); };
+  while (ps[0].status && running() && since(t) < 1.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
   stop_all(ps, std::chrono::milliseconds(1500));
   if (w.interrupted) {
     std::cerr << "drench run: interrupted; every process stopped, frames so far are in " << (out / "frames").string()

@@ -19,10 +19,17 @@ WettingStage::WettingStage(const scene::Scene& s, const std::vector<tr::Role>& r
   p.drip = drip_ = s.wetting->drip;
   for (size_t b = 0; b < roles.size(); ++b) {
     const scene::ParticipantSpec& spec = s.participants[b];
-    if (roles[b] == tr::Role::fluid) rest_mass_[b] = spec.density * spec.spacing * spec.spacing * spec.spacing;
+    // An external participant's keys are its own: an external fluid's particles are taken at the reference
+    // SPH's defaults; an external cloth has no mesh in the scene, which build_mesh refuses.
+    if (roles[b] == tr::Role::fluid) {
+      const scene::SphSpec fluid = spec.sph() ? *spec.sph() : scene::SphSpec{};
+      rest_mass_[b] = fluid.density * fluid.spacing * fluid.spacing * fluid.spacing;
+    }
     if (roles[b] != tr::Role::cloth) continue;
-    const scene::TriangleMesh mesh = scene::build_mesh(spec.mesh);
-    const std::vector<double> dry = wetting::lumped_masses(mesh.vertices, mesh.triangles, spec.areal_density);
+    const scene::ClothSpec cloth = spec.cloth() ? *spec.cloth() : scene::ClothSpec{};
+    const scene::TriangleMesh mesh = scene::build_mesh(cloth.mesh);
+    const std::vector<double> dry =
+        wetting::lumped_masses(mesh.vertices, mesh.triangles, cloth.areal_density);
     cloths_.push_back({static_cast<int>(b), wetting::Model(p, mesh.vertices, mesh.triangles, dry), dry});
   }
 }

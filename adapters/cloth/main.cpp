@@ -116,15 +116,16 @@ class Checkpoint {
 int main(int argc, char** argv) {
   return drench::adapter::run_adapter(argc, argv, "cloth", [](drench::adapter::Context& ctx) {
     const auto& spec = *ctx.spec;
-    const auto mesh = drench::scene::build_mesh(spec.mesh);
-    const auto pinned = drench::scene::pinned_vertices(spec, mesh, ctx.scene.file);
+    const auto& settings = *spec.cloth();
+    const auto mesh = drench::scene::build_mesh(settings.mesh);
+    const auto pinned = drench::scene::pinned_vertices(settings, spec.name, mesh, ctx.scene.file);
     drench::cloth::Params params;
-    params.areal_density = spec.areal_density;
-    params.stretch = spec.stretch;
-    params.bend = spec.bend;
-    params.damping = spec.damping;
+    params.areal_density = settings.areal_density;
+    params.stretch = settings.stretch;
+    params.bend = settings.bend;
+    params.damping = settings.damping;
     params.gravity = ctx.scene.gravity;
-    params.cg_tolerance = spec.cg_tolerance;
+    params.cg_tolerance = settings.cg_tolerance;
     drench::cloth::Solver cloth(mesh.vertices, mesh.triangles, params);
     cloth.pin(pinned);
     const size_t n = cloth.size();
@@ -183,7 +184,7 @@ int main(int argc, char** argv) {
       if (w->writes_checkpoint()) {
         checkpoint.save_start(cloth);
         r = drench::adapter::publish_window(s, cloth.positions(), solver_seconds, [&] {
-          auto report = cloth.advance(w->dt, spec.substeps);
+          auto report = cloth.advance(w->dt, settings.substeps);
           // Node masses may change (wetting); the stiffness is the candidate step's.
           const std::vector<double> inv = cloth.contact_inverse_masses(w->dt, contact_mass);
           std::copy(inv.begin(), inv.end(), s.inv_mass.begin());

@@ -8,8 +8,9 @@
 int main(int argc, char** argv) {
   return drench::adapter::run_adapter(argc, argv, "mesh", [](drench::adapter::Context& ctx) {
     using drench::Vec3;
-    const auto mesh = drench::scene::build_mesh(ctx.spec->mesh);
-    const Vec3 velocity = ctx.spec->motion_velocity;
+    const auto& spec = *ctx.spec->kinematic();
+    const auto mesh = drench::scene::build_mesh(spec.mesh);
+    const Vec3 velocity = spec.motion_velocity;
     const size_t n = mesh.vertices.size();
     std::vector<std::array<int32_t, 3>> triangles(mesh.triangles.begin(), mesh.triangles.end());
     const std::vector<double> inv_mass(n, 0.0);

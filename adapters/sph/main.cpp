@@ -14,18 +14,19 @@
 int main(int argc, char** argv) {
   return drench::adapter::run_adapter(argc, argv, "sph", [](drench::adapter::Context& ctx) {
     const auto& spec = *ctx.spec;
+    const auto& fluid = *spec.sph();
     drench::sph::Params params;
-    params.spacing = spec.spacing;
-    params.density = spec.density;
-    params.viscosity = spec.viscosity;
+    params.spacing = fluid.spacing;
+    params.density = fluid.density;
+    params.viscosity = fluid.viscosity;
     params.gravity = ctx.scene.gravity;
-    params.pressure_solver = spec.pressure_solver == "pcisph" ? drench::sph::PressureSolver::pcisph : drench::sph::PressureSolver::dfsph;
+    params.pressure_solver = fluid.pressure_solver == "pcisph" ? drench::sph::PressureSolver::pcisph : drench::sph::PressureSolver::dfsph;
     drench::sph::Solver sph(params);
-    for (const auto& b : spec.blocks) sph.add_block({b.min, b.max, b.velocity});
-    for (const auto& j : spec.emitters)
+    for (const auto& b : fluid.blocks) sph.add_block({b.min, b.max, b.velocity});
+    for (const auto& j : fluid.emitters)
       sph.add_jet({j.center, j.direction, j.radius, j.speed, j.start, j.end});
-    if (std::isfinite(spec.kill_below)) sph.set_kill_below(spec.kill_below);
-    if (spec.container) sph.set_container({spec.container->lo, spec.container->hi});
+    if (std::isfinite(fluid.kill_below)) sph.set_kill_below(fluid.kill_below);
+    if (fluid.container) sph.set_container({fluid.container->lo, fluid.container->hi});
 
     // The energy ledger: what the fluid holds after each window, what emitters brought in and what the kill
     // plane and absorption took out, and every particle's speed against its energy bound.
@@ -34,13 +35,14 @@ int main(int argc, char** argv) {
     // v_in: the largest speed a block, an emitter or a moving mesh gives; y_top: the highest point fluid
     // starts from (the block particles, the emitters' discs).
     double v_in = 0, y_top = -std::numeric_limits<double>::infinity();
-    for (const auto& b : spec.blocks) v_in = std::max(v_in, b.velocity.norm());
-    for (const auto& j : spec.emitters) {
+    for (const auto& b : fluid.blocks) v_in = std::max(v_in, b.velocity.norm());
+    for (const auto& j : fluid.emitters) {
       v_in = std::max(v_in, j.speed);
       const double c = g.norm() > 0 ? std::abs(j.direction.normalized().dot(g.normalized())) : 1.0;
       y_top = std::max(y_top, drench::energy::height(j.center, g) + j.radius * std::sqrt(std::max(1.0 - c * c, 0.0)));
     }
-    for (const auto& q : ctx.scene.participants) v_in = std::max(v_in, q.motion_velocity.norm());
+    for (const auto& q : ctx.scene.participants)
+      if (const auto* mesh = q.kinematic()) v_in = std::max(v_in, mesh->motion_velocity.norm());
     for (const Eigen::Vector3d& x : sph.positions()) y_top = std::max(y_top, drench::energy::height(x, g));
     drench::energy::SpeedBound speed_bound(v_in, y_top, g);
     double work_in = 0, work_out = 0;
@@ -118,7 +120,7 @@ int main(int argc, char** argv) {
       const drench::energy::PointEnergy e_before = fluid_energy();
       double killed = 0, killed_energy = 0;
       for (size_t i = 0; i < sph.size(); ++i)
-        if (sph.positions()[i].y() < spec.kill_below) {  // begin_window's kill plane
+        if (sph.positions()[i].y() < fluid.kill_below) {  // begin_window's kill plane
           killed += sph.masses()[i];
           killed_energy += drench::energy::mechanical(sph.positions()[i], sph.velocities()[i], sph.masses()[i], g);
         }
@@ -166,7 +168,7 @@ int main(int argc, char** argv) {
     ctx.summary["windows"] = windows;
     ctx.summary["solver_seconds"] = solver_seconds;
     ctx.summary["substeps"] = substeps;
-    ctx.summary["pressure_solver"] = spec.pressure_solver;
+    ctx.summary["pressure_solver"] = fluid.pressure_solver;
     // Per sub-step: the constant-density (DFSPH) or PCISPH iterations, and DFSPH's divergence-free ones.
     ctx.summary["pressure_iterations_mean"] = substeps ? double(iterations) / double(substeps) : 0.0;
     ctx.summary["divergence_iterations_mean"] = substeps ? double(divergence_iterations) / double(substeps) : 0.0;

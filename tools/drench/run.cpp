@@ -131,7 +131,8 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
   long frames = 0, intersections = 0, skipped = 0;
   fs::create_directories(out / "surface");
   for (const auto& p : s.participants) {
-    if (p.solver != "sph") continue;
+    const scene::SphSpec* fluid = p.sph();
+    if (!fluid) continue;
     // Surfaces as OBJ and VTK, listed with the particle frames' times in surface/<name>.vtk.series.
     const std::string ext = s.output_particles == "ply" ? ".ply" : ".vtk";
     const fs::path series = out / "frames" / (p.name + ext + ".series");
@@ -160,7 +161,7 @@ nlohmann::json reconstruct_frames(const scene::Scene& s, const fs::path& out, bo
         for (const Tri& t : m.triangles) cloth_t.push_back({t[0] + base, t[1] + base, t[2] + base});
       }
       ReconstructParams rp;
-      rp.particle_radius = 0.5 * p.spacing;
+      rp.particle_radius = 0.5 * fluid->spacing;
       rp.cube_size = spec.cell_size / rp.particle_radius;
       rp.contact_aware = spec.contact_aware;
       if (spec.delta > 0) rp.contact_delta = spec.delta;

@@ -54,7 +54,7 @@ Track::Cloth load_cloth(const fs::path& frames, const scene::ParticipantSpec& p)
     const fs::path obj = frames / (fs::path(name).stem().string() + ".obj");
     ObjMesh m = read_mesh_obj(obj);
     if (c.frames.empty())
-      c.masses = lumped_masses(m, p.areal_density);
+      c.masses = lumped_masses(m, p.cloth()->areal_density);
     else if (m.vertices.size() != c.masses.size())
       throw std::runtime_error(obj.string() + ": " + std::to_string(m.vertices.size()) +
                                " vertices, the first frame had " + std::to_string(c.masses.size()));

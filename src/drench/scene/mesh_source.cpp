@@ -48,18 +48,18 @@ TriangleMesh read_obj(const std::filesystem::path& file) {
 
 TriangleMesh build_mesh(const MeshSpec& m) { return m.grid ? make_grid(*m.grid) : read_obj(m.obj); }
 
-std::vector<int> pinned_vertices(const ParticipantSpec& p, const TriangleMesh& mesh,
+std::vector<int> pinned_vertices(const ClothSpec& p, const std::string& name, const TriangleMesh& mesh,
                                  const std::filesystem::path& scene_file) {
   if (p.pinned == "none") return {};
   if (p.pinned == "corners") {
     if (!p.mesh.grid)
-      throw SceneError(scene_file.string() + ": '" + p.name + ".pinned' \"corners\" needs a grid mesh; list the vertices instead");
+      throw SceneError(scene_file.string() + ": '" + name + ".pinned' \"corners\" needs a grid mesh; list the vertices instead");
     const int nx = p.mesh.grid->cells[0], ny = p.mesh.grid->cells[1];
     return {0, nx, ny * (nx + 1), (ny + 1) * (nx + 1) - 1};
   }
   for (int v : p.pinned_vertices)
     if (v < 0 || size_t(v) >= mesh.vertices.size())
-      throw SceneError(scene_file.string() + ": '" + p.name + ".pinned' lists vertex " + std::to_string(v) +
+      throw SceneError(scene_file.string() + ": '" + name + ".pinned' lists vertex " + std::to_string(v) +
                        " of a mesh with " + std::to_string(mesh.vertices.size()));
   return p.pinned_vertices;
 }

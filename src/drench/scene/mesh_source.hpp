@@ -1,6 +1,7 @@
 #pragma once
 // The triangle meshes a scene's `mesh` key describes: a `grid` rectangle or an `obj` file.
 #include <filesystem>
+#include <string>
 #include <vector>
 
 #include "drench/geometry/vec.hpp"
@@ -19,7 +20,9 @@ TriangleMesh make_grid(const GridSpec& g);
 // An OBJ file (io/obj.hpp); throws SceneError naming the file and line for anything malformed.
 TriangleMesh read_obj(const std::filesystem::path& file);
 TriangleMesh build_mesh(const MeshSpec& m);
-// The vertices a cloth participant pins: its grid's four corners, none, or its list (checked in range).
-std::vector<int> pinned_vertices(const ParticipantSpec& p, const TriangleMesh& mesh, const std::filesystem::path& scene_file);
+// The vertices the cloth participant `name` pins: its grid's four corners, none, or its list (checked in
+// range).
+std::vector<int> pinned_vertices(const ClothSpec& cloth, const std::string& name, const TriangleMesh& mesh,
+                                 const std::filesystem::path& scene_file);
 
 }  // namespace drench::scene

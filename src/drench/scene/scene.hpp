@@ -8,10 +8,14 @@
 #include <optional>
 #include <stdexcept>
 #include <string>
+#include <variant>
 #include <vector>
 
 #include "drench/coupling/coupler.hpp"
 #include "drench/geometry/vec.hpp"
+#include "drench/scene/cloth_kind.hpp"
+#include "drench/scene/mesh_kind.hpp"
+#include "drench/scene/sph_kind.hpp"
 
 namespace drench::scene {
 
@@ -26,50 +30,22 @@ struct TimeSpec {
   long windows() const;   // round(end / dt)
 };
 
-struct BlockSpec {
-  Vec3 min, max, velocity = Vec3::Zero();
-};
-
-struct JetSpec {
-  Vec3 center, direction;
-  double radius = 0.01, speed = 2.0, start = 0.0, end = std::numeric_limits<double>::infinity();
-};
-
-struct GridSpec {
-  Vec3 center = Vec3::Zero();
-  double size[2] = {1, 1};
-  int cells[2] = {10, 10};
-  int normal = 1;  // axis the grid faces: 0 = x, 1 = y, 2 = z
-};
-
-struct MeshSpec {
-  std::optional<GridSpec> grid;
-  std::filesystem::path obj;  // absolute (resolved against the scene's folder)
-};
-
 struct ParticipantSpec {
   std::string name;
-  std::string solver;  // "sph" | "cloth" | "mesh" | "external" (a solver the user brings)
+  std::string solver;  // its kind (solver_kind.hpp): "sph" | "cloth" | "mesh" | "external" (the user's own)
   std::string role;    // "fluid" | "cloth" | "mesh": the solver's (sph: fluid), or an external's `role`
   // external: the program drench run starts (argv; {uri}, {name} and {scene_dir} replaced), or empty
   // when the user starts it
   std::vector<std::string> command;
-  // sph
-  double spacing = 0.005, density = 1000, viscosity = 0;
-  std::vector<BlockSpec> blocks;
-  std::vector<JetSpec> emitters;
-  double kill_below = -std::numeric_limits<double>::infinity();
-  std::string pressure_solver = "dfsph";  // sph: "dfsph" | "pcisph" (drench::sph::PressureSolver)
-  std::optional<Aabb> container;  // walls of boundary particles, when the scene needs them
-  // cloth and mesh
-  MeshSpec mesh;
-  std::string pinned = "none";     // "corners" | "none" | "list" (then pinned_vertices)
-  std::vector<int> pinned_vertices;
-  double areal_density = 0.1, stretch = 1e3, bend = 1e-4, damping = 0.0;
-  int substeps = 1;            // cloth: backward-Euler steps per window
-  double cg_tolerance = 1e-6;  // cloth: relative residual at which CG stops
-  Vec3 motion_velocity = Vec3::Zero();  // mesh
-  nlohmann::json raw;                   // the participant's object as written (after --set)
+  // The solver's own keys, read by its kind: SphSpec (sph), ClothSpec (cloth), KinematicSpec (mesh), none
+  // (external: its solver reads its own settings).
+  std::variant<std::monostate, SphSpec, ClothSpec, KinematicSpec> settings;
+  nlohmann::json raw;  // the participant's object as written (after --set)
+
+  // The settings of the participant's kind, or nullptr for another kind.
+  const SphSpec* sph() const { return std::get_if<SphSpec>(&settings); }
+  const ClothSpec* cloth() const { return std::get_if<ClothSpec>(&settings); }
+  const KinematicSpec* kinematic() const { return std::get_if<KinematicSpec>(&settings); }
 };
 
 struct SurfaceSpec {

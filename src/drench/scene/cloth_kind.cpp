@@ -1,4 +1,7 @@
 // The "cloth" solver kind: a mesh of the reference cloth solver, its pinned vertices and material.
+#include <algorithm>
+#include <limits>
+
 #include "drench/scene/solver_kind.hpp"
 
 namespace drench::scene {

@@ -1,4 +1,5 @@
 // The "sph" solver kind: a fluid of the reference SPH solver, its blocks, jets and container.
+#include <algorithm>
 #include <cmath>
 
 #include "drench/scene/solver_kind.hpp"

@@ -4,6 +4,7 @@
 #include "run.hpp"
 
 #include <fcntl.h>
+#include <sched.h>
 #include <signal.h>
 #include <sys/prctl.h>
 #include <sys/wait.h>
@@ -244,10 +245,24 @@ long clear_earlier_run(const fs::path& out, std::error_code& ec) {
 
 // One process per participant after the daemon (ps[0]): the reference adapters, the external participants'
 // commands; for an external participant without one, how to start it.
+// The participants advance side by side and share the cores (drench-coupler runs while they wait and keeps
+// them all): each reference adapter gets its share as OMP_NUM_THREADS, unless the user set it, which then
+// holds for every process. On 2 cores under the demo's jet the cloth solver took 8.3-8.5 s on 2 threads beside
+// the fluid and 4.6-5.8 s on 1 (threads that share a core wait for each other at every parallel loop), the
+// whole run 13.0-13.3 s instead of 13.9-15.7.
+std::vector<std::string> participant_threads(const scene::Scene& s) {
+  if (std::getenv("OMP_NUM_THREADS")) return {};
+  cpu_set_t set;
+  const int cores = sched_getaffinity(0, sizeof set, &set) == 0 ? CPU_COUNT(&set) : 1;
+  const int share = std::max(1, cores / std::max(1, static_cast<int>(s.participants.size())));
+  return {"OMP_NUM_THREADS=" + std::to_string(share)};
+}
+
 void start_participants(const scene::Scene& s, const std::vector<std::vector<std::string>>& commands,
                         const std::string& uri, const fs::path& out, const std::vector<std::string>& sets,
                         std::vector<Process>& ps) {
   const fs::path bin = own_bin_dir();
+  const std::vector<std::string> threads = participant_threads(s);
   for (size_t i = 0; i < s.participants.size(); ++i) {
     const auto& p = s.participants[i];
     const fs::path log = out / "logs" / (p.name + ".log");
@@ -256,7 +271,7 @@ void start_participants(const scene::Scene& s, const std::vector<std::vector<std
       std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant",
                                        p.name, "--uri", uri, "--out", out.string()};
       argv.insert(argv.end(), sets.begin(), sets.end());
-      ps.back().start(argv);
+      ps.back().start(argv, threads);
     } else if (!commands[i].empty()) {
       ps.push_back({"participant '" + p.name + "' (external: " + commands[i][0] + ")", log, -1, std::nullopt});
       ps.back().start(with_session(commands[i], p.name, uri), external_environment(p.name, uri));

@@ -193,6 +193,7 @@ void Coupler::requery_particles(double dt) {
   std::vector<uint32_t> found;
   for (int p : requery_) {
     if (!renew_reserved_box(p, dt)) continue;
+    if (tri_index_stale_) tri_index_.update(tri_boxes_), tri_index_stale_ = false;
     found.clear();
     tri_index_.query(reserved_[p], found);
     for (uint32_t t : found) add_pair(p, static_cast<int>(t));
@@ -240,8 +241,8 @@ void Coupler::broad_phase(double dt) {
   extra_pairs_.clear();
   pair_range_.assign(n, {0, 0});
   pairs_from_broad_phase_ = 0;
+  tri_index_stale_ = true;  // brought up to date by the first requery that needs it
   if (tris_.empty() || particles_.empty()) return;
-  tri_index_.update(tri_boxes_);
   collect_pairs();
   pairs_from_broad_phase_ = pairs_.size();  // every pair is new to the CCD: changed_in_pass_ is all pass 0
 }

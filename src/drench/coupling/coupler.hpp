@@ -169,9 +169,11 @@ class Coupler {
   std::vector<Aabb> tri_boxes_;  // per triangle: the reserved boxes of its vertices, inflated by h
   std::vector<Pair> pairs_;  // the broad phase's pairs (per particle by ascending triangle), then requeries'
   size_t pairs_from_broad_phase_ = 0;
-  // Kept across windows: the triangles' boxes change a little per window and the index re-inserts only
-  // those that left their fat boxes (BoxIndex).
+  // The triangles' boxes for the particles' requeries inside a window, kept across windows: the boxes
+  // change a little per window and the index re-inserts only those that left their fat boxes (BoxIndex).
+  // Brought up to date only in a broad phase whose window has a requery.
   BoxIndex tri_index_;
+  bool tri_index_stale_ = true;
   // The broad phase's hash of the particles near the mesh, rebuilt per window (collect_pairs).
   static constexpr double kParticleCellOverTriangle = 1.0;  // its cell over the mean triangle box extent
   SpatialHash particle_hash_;

@@ -266,12 +266,9 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
   // each triangle is listed in every cell its box covers, and a particle keeps a triangle only in the
   // first cell both boxes cover, so that each overlapping pair is tested once.
   const Vec3 extent = mesh.hi - mesh.lo;
-  int u = 0, w = 1;
-  for (int k = 1; k < 3; ++k)
-    if (extent[k] > extent[u]) u = k;
-  w = u == 0 ? 1 : 0;
-  for (int k = 0; k < 3; ++k)
-    if (k != u && extent[k] > extent[w]) w = k;
+  int thin;
+  extent.minCoeff(&thin);
+  const int u = (thin + 1) % 3, w = (thin + 2) % 3;
   const double area = std::max(extent[u], 1e-300) * std::max(extent[w], 1e-300);
   const double cell = std::sqrt(area / static_cast<double>(triangles.size()));
   auto cells_along = [&](int axis) {
@@ -279,6 +276,7 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
   };
   const int nu = cells_along(u), nw = cells_along(w);
   auto cell_of = [&](double x, int axis, int n) {
+    if (!(extent[axis] > 0)) return 0;  // triangles without extent along this axis: one cell across
     return static_cast<int>(std::clamp(std::floor((x - mesh.lo[axis]) / extent[axis] * n), 0.0, n - 1.0));
   };
   struct Range {

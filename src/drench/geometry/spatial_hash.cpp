@@ -2,62 +2,93 @@
 
 #include <bit>
 #include <cassert>
+#include <limits>
 
 namespace drench {
+
+// Rounding to the nearest float is monotonic: boxes that overlap in doubles overlap in floats, so the float
+// test passes every box the exact one would (and, rarely, one that only nearly touches).
+SpatialHash::FloatBox SpatialHash::to_floats(const Aabb& box) {
+  FloatBox f;
+  for (int k = 0; k < 3; ++k)
+    f.lo[k] = static_cast<float>(box.lo[k]), f.hi[k] = static_cast<float>(box.hi[k]);
+  return f;
+}
+
+// Each box's first and last cells; boxes that span too many cells, or whose cells lie too far from the
+// others for 32 bits, go to the oversized list. Returns the number of (box, cell) entries to store.
+size_t SpatialHash::place_boxes() {
+  first_.resize(boxes_.size()), last_cell_.resize(boxes_.size());
+  base_ = Cell::Constant(std::numeric_limits<int64_t>::max());
+  for (size_t i = 0; i < boxes_.size(); ++i) {
+    if (boxes_[i].empty()) continue;
+    first_[i] = cell_of(boxes_[i].lo), last_cell_[i] = cell_of(boxes_[i].hi);
+    inserted_[i] = (last_cell_[i] - first_[i] + Cell::Ones()).prod() <= kMaxCellsPerBox;
+    if (inserted_[i]) base_ = base_.cwiseMin(first_[i]);
+  }
+  size_t total = 0;
+  top_ = base_;
+  for (size_t i = 0; i < boxes_.size(); ++i) {
+    if (inserted_[i] && (last_cell_[i] - base_).maxCoeff() > std::numeric_limits<int32_t>::max())
+      inserted_[i] = 0;
+    if (!inserted_[i]) {
+      if (!boxes_[i].empty()) oversized_.push_back(static_cast<uint32_t>(i));
+      continue;
+    }
+    top_ = top_.cwiseMax(last_cell_[i]);
+    total += static_cast<size_t>((last_cell_[i] - first_[i] + Cell::Ones()).prod());
+  }
+  return total;
+}
 
 void SpatialHash::build(std::span<const Aabb> boxes, double cell_size) {
   assert(cell_size > 0);
   cell_ = cell_size;
   inv_cell_ = 1.0 / cell_size;
   boxes_.assign(boxes.begin(), boxes.end());
-  lo_cell_.resize(boxes_.size());
   oversized_.clear();
+  inserted_.assign(boxes_.size(), 0);
+  const size_t total = place_boxes();
 
-  // Cells per box, to size the table at about two buckets per entry.
-  std::vector<uint8_t> inserted(boxes_.size(), 0);
-  size_t total = 0;
-  for (size_t i = 0; i < boxes_.size(); ++i) {
-    if (boxes_[i].empty()) {
-      lo_cell_[i] = Cell::Constant(INT64_MAX);
-      continue;
-    }
-    const Cell lo = cell_of(boxes_[i].lo), hi = cell_of(boxes_[i].hi);
-    lo_cell_[i] = lo;
-    const int64_t n = (hi - lo + Cell::Ones()).prod();
-    if (n > kMaxCellsPerBox) {
-      oversized_.push_back(static_cast<uint32_t>(i));
-    } else {
-      inserted[i] = 1;
-      total += static_cast<size_t>(n);
-    }
-  }
-  const uint32_t table = std::bit_ceil(static_cast<uint32_t>(std::max<size_t>(64, 2 * total)));
+  // A dense grid over the cells the boxes cover when it has at most a few cells per entry (no collisions,
+  // neighbouring cells side by side in memory), else a table of about two buckets per entry.
+  dims_ = (top_ - base_ + Cell::Ones()).cwiseMax(1);
+  dense_ = total > 0 && (dims_.array() < (int64_t{1} << 20)).all() &&
+           dims_.prod() <= static_cast<int64_t>(std::max<size_t>(4096, kDenseCellsPerEntry * total));
+  const uint32_t table = dense_ ? static_cast<uint32_t>(dims_.prod())
+                                : std::bit_ceil(static_cast<uint32_t>(std::max<size_t>(64, 2 * total)));
   mask_ = table - 1;
   start_.assign(table + 1, 0);
-  entries_.resize(total);
 
   // Counting sort into buckets. A box covering two cells that hash to one bucket is stored there once:
-  // `last` remembers the most recent id written to each bucket.
-  std::vector<uint32_t> last(table, UINT32_MAX);
+  // `last_` remembers the most recent id written to each bucket (a dense grid has no such cells).
+  if (!dense_) last_.assign(table, UINT32_MAX);
   auto for_each_bucket = [&](size_t i, auto&& g) {
-    const Cell lo = lo_cell_[i], hi = cell_of(boxes_[i].hi);
-    for (int64_t x = lo[0]; x <= hi[0]; ++x)
-      for (int64_t y = lo[1]; y <= hi[1]; ++y)
-        for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+    for (int64_t z = first_[i][2]; z <= last_cell_[i][2]; ++z)
+      for (int64_t y = first_[i][1]; y <= last_cell_[i][1]; ++y)
+        for (int64_t x = first_[i][0]; x <= last_cell_[i][0]; ++x) {
           const uint32_t b = bucket(x, y, z);
-          if (last[b] == i) continue;
-          last[b] = static_cast<uint32_t>(i);
+          if (!dense_) {
+            if (last_[b] == i) continue;
+            last_[b] = static_cast<uint32_t>(i);
+          }
           g(b);
         }
   };
   for (size_t i = 0; i < boxes_.size(); ++i)
-    if (inserted[i]) for_each_bucket(i, [&](uint32_t b) { ++start_[b + 1]; });
+    if (inserted_[i]) for_each_bucket(i, [&](uint32_t b) { ++start_[b + 1]; });
   for (uint32_t b = 0; b < table; ++b) start_[b + 1] += start_[b];
   entries_.resize(start_[table]);
-  std::vector<uint32_t> fill(start_.begin(), start_.end() - 1);
-  std::fill(last.begin(), last.end(), UINT32_MAX);
-  for (size_t i = 0; i < boxes_.size(); ++i)
-    if (inserted[i]) for_each_bucket(i, [&](uint32_t b) { entries_[fill[b]++] = static_cast<uint32_t>(i); });
+  fill_.assign(start_.begin(), start_.end() - 1);
+  if (!dense_) std::fill(last_.begin(), last_.end(), UINT32_MAX);
+  for (size_t i = 0; i < boxes_.size(); ++i) {
+    if (!inserted_[i]) continue;
+    Entry e;
+    e.box = to_floats(boxes_[i]);
+    for (int k = 0; k < 3; ++k) e.first[k] = static_cast<int32_t>(first_[i][k] - base_[k]);
+    e.id = static_cast<uint32_t>(i);
+    for_each_bucket(i, [&](uint32_t b) { entries_[fill_[b]++] = e; });
+  }
 }
 
 }  // namespace drench

@@ -13,12 +13,18 @@ namespace drench {
 // Detection of Deformable Objects"): a uniform grid of cells hashed into a flat table built by counting
 // sort, so a build is two linear passes and a query touches only the cells its box covers. Each box id
 // is reported at most once per query.
+//
+// A bucket holds copies of its boxes, not only their ids: each entry carries the box in floats and its
+// first cell, so a query reads its buckets front to back and consults the exact box only for the entries
+// whose float box meets its own (a superset of the exact answer, rarely larger). When the boxes lie
+// together the buckets are the cells of a dense grid over them, without collisions.
 class SpatialHash {
  public:
   // boxes: #B list of boxes (ids are their positions); cell_size > 0.
   void build(std::span<const Aabb> boxes, double cell_size);
 
-  // Calls f(id) once for every stored box that overlaps `box`.
+  // Calls f(id) once for every stored box that overlaps `box`, bucket after bucket in the order of the
+  // cells the box covers, ids ascending within a bucket.
   template <class F>
   void query(const Aabb& box, F&& f) const;
 
@@ -26,25 +32,52 @@ class SpatialHash {
 
  private:
   using Cell = Eigen::Matrix<int64_t, 3, 1>;
+  struct FloatBox {
+    float lo[3], hi[3];
+    bool overlaps(const FloatBox& o) const {  // without a branch per axis: most entries fail somewhere
+      return (lo[0] <= o.hi[0]) & (o.lo[0] <= hi[0]) & (lo[1] <= o.hi[1]) & (o.lo[1] <= hi[1]) &
+             (lo[2] <= o.hi[2]) & (o.lo[2] <= hi[2]);
+    }
+  };
+  struct Entry {
+    FloatBox box;      // the box in floats
+    int32_t first[3];  // its first cell, relative to base_
+    uint32_t id;
+  };
+  static FloatBox to_floats(const Aabb& box);
+  // floor(x / cell) without a call into libm (what std::floor costs on baseline x86-64).
+  static int64_t floor_to_int(double u) {
+    const auto t = static_cast<int64_t>(u);
+    return t - (u < static_cast<double>(t) ? 1 : 0);
+  }
   Cell cell_of(const Vec3& x) const {
-    return Cell(static_cast<int64_t>(std::floor(x[0] * inv_cell_)),
-                static_cast<int64_t>(std::floor(x[1] * inv_cell_)),
-                static_cast<int64_t>(std::floor(x[2] * inv_cell_)));
+    return Cell(floor_to_int(x[0] * inv_cell_), floor_to_int(x[1] * inv_cell_),
+                floor_to_int(x[2] * inv_cell_));
   }
   uint32_t bucket(int64_t x, int64_t y, int64_t z) const {
+    if (dense_)
+      return static_cast<uint32_t>(((z - base_[2]) * dims_[1] + (y - base_[1])) * dims_[0] + (x - base_[0]));
     const uint64_t h = static_cast<uint64_t>(x) * 73856093ull ^ static_cast<uint64_t>(y) * 19349663ull ^
                        static_cast<uint64_t>(z) * 83492791ull;
     return static_cast<uint32_t>((h ^ (h >> 29)) & mask_);
   }
-  static constexpr int64_t kMaxCellsPerBox = 4096;  // larger boxes go to the oversized list
+  // Larger boxes, and boxes whose cells lie too far from the others for 32 bits, go to the oversized list.
+  static constexpr int64_t kMaxCellsPerBox = 4096;
+  static constexpr size_t kDenseCellsPerEntry = 4;
+  size_t place_boxes();
 
   double cell_ = 1, inv_cell_ = 1;
   uint32_t mask_ = 0;
-  std::vector<uint32_t> start_;    // bucket b holds entries_[start_[b] .. start_[b+1])
-  std::vector<uint32_t> entries_;  // box ids
+  Cell base_ = Cell::Zero();  // the least first cell; entries' first cells are relative to it
+  Cell top_ = Cell::Zero(), dims_ = Cell::Ones();  // the greatest last cell; the cells from base_ to top_
+  bool dense_ = false;                             // buckets are the cells base_ .. top_ (else hashed cells)
+  std::vector<uint32_t> start_;                    // bucket b holds entries_[start_[b] .. start_[b+1])
+  std::vector<Entry> entries_;
   std::vector<Aabb> boxes_;
-  std::vector<Cell> lo_cell_;        // first cell of each box
-  std::vector<uint32_t> oversized_;  // ids of boxes spanning too many cells to insert
+  std::vector<uint32_t> oversized_;      // ids of boxes spanning too many cells to insert
+  std::vector<uint8_t> inserted_;        // per id: 1 if in the buckets
+  std::vector<Cell> first_, last_cell_;  // scratch of build, kept for reuse
+  std::vector<uint32_t> last_, fill_;
 };
 
 template <class F>
@@ -57,20 +90,28 @@ void SpatialHash::query(const Aabb& box, F&& f) const {
   const int64_t span = (hi - lo + Cell::Ones()).prod();
   if (span > kMaxCellsPerBox) {  // a huge query box: scanning every box is cheaper
     for (uint32_t id = 0; id < boxes_.size(); ++id)
-      if (boxes_[id].overlaps(box) && std::find(oversized_.begin(), oversized_.end(), id) == oversized_.end())
-        f(id);
+      if (inserted_[id] && boxes_[id].overlaps(box)) f(id);
     return;
   }
-  for (int64_t x = lo[0]; x <= hi[0]; ++x)
-    for (int64_t y = lo[1]; y <= hi[1]; ++y)
-      for (int64_t z = lo[2]; z <= hi[2]; ++z) {
+  const FloatBox q = to_floats(box);
+  const Cell rel = lo - base_;  // the query's first cell, in the entries' frame
+  // A dense grid holds nothing outside base_ .. top_: only the cells inside are visited. The first shared
+  // cell below is unchanged by the clamp (no entry's first cell lies below base_).
+  const Cell from = dense_ ? lo.cwiseMax(base_) : lo, to = dense_ ? hi.cwiseMin(top_) : hi;
+  for (int64_t z = from[2]; z <= to[2]; ++z)
+    for (int64_t y = from[1]; y <= to[1]; ++y)
+      for (int64_t x = from[0]; x <= to[0]; ++x) {
         const uint32_t b = bucket(x, y, z);
-        for (uint32_t e = start_[b]; e < start_[b + 1]; ++e) {
-          const uint32_t id = entries_[e];
-          if (!boxes_[id].overlaps(box)) continue;
+        const Entry* e = entries_.data() + start_[b];
+        const Entry* const end = entries_.data() + start_[b + 1];
+        for (; e != end; ++e) {
+          if (!e->box.overlaps(q)) continue;
           // Report the pair only in the first cell the two boxes share, so that it is reported once.
-          const Cell& l = lo_cell_[id];
-          if (std::max(l[0], lo[0]) == x && std::max(l[1], lo[1]) == y && std::max(l[2], lo[2]) == z) f(id);
+          if (std::max<int64_t>(e->first[0], rel[0]) != x - base_[0] ||
+              std::max<int64_t>(e->first[1], rel[1]) != y - base_[1] ||
+              std::max<int64_t>(e->first[2], rel[2]) != z - base_[2])
+            continue;
+          if (boxes_[e->id].overlaps(box)) f(e->id);
         }
       }
 }

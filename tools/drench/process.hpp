@@ -21,6 +21,7 @@ struct Process {
   std::filesystem::path log;
   pid_t pid = -1;
   std::optional<int> status;  // exit code, or 128 + signal
+  std::string name = {};      // what summary.json calls it: "drench-coupler", a participant's name
 
   // Starts argv (argv[0] a path). Children get their own process group, so a terminal's Ctrl-C reaches only
   // the launcher, which then stops them in order. Each child also gets SIGTERM when the launcher dies

@@ -18,9 +18,11 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <map>
 #include <optional>
 #include <sstream>
 #include <thread>
+#include <utility>
 
 #include "drench/energy/ledger.hpp"
 #include "drench/geometry/triangle_triangle.hpp"
@@ -30,8 +32,8 @@
 #include "drench/scene/mesh_source.hpp"
 #include "drench/scene/scene.hpp"
 #include "drench/surface/reconstruct.hpp"
-#include "progress.hpp"
 #include "process.hpp"
+#include "progress.hpp"
 
 namespace drench::cli {
 namespace {
@@ -197,11 +199,14 @@ nlohmann::json energy_summary(const scene::Scene& s, const nlohmann::json& sum, 
   auto larger = [](nlohmann::json& a, const nlohmann::json& b) {
     if (b.is_number() && (!a.is_number() || b.get<double>() > a.get<double>())) a = b;
   };
-  nlohmann::json unreported = nlohmann::json::array();  // external solvers: drench knows nothing of their energy
+  // External solvers keep their energy to themselves; a reference solver that failed or was killed may have
+  // written no books. A kinematic mesh has none: its work is the coupler's kinematic_work.
+  nlohmann::json unreported = nlohmann::json::array();
   for (const auto& p : s.participants) {
     const nlohmann::json& j = sum["solvers"][p.name];
     if (j.contains("energy")) parts.push_back(energy::Series::from_json(j["energy"]));
-    else if (p.solver == "external") unreported.push_back(p.name);
+    else if (p.solver != "mesh")
+      unreported.push_back(p.name);
     if (j.contains("speed_bound")) {
       larger(speed_max, j["speed_bound"].value("max", nlohmann::json()));
       larger(speed_p99, j["speed_bound"].value("p99", nlohmann::json()));
@@ -267,13 +272,14 @@ void start_participants(const scene::Scene& s, const std::vector<std::vector<std
     const auto& p = s.participants[i];
     const fs::path log = out / "logs" / (p.name + ".log");
     if (p.solver != "external") {
-      ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", log, -1, std::nullopt});
+      ps.push_back({"participant '" + p.name + "' (drench-" + p.solver + ")", log, -1, std::nullopt, p.name});
       std::vector<std::string> argv = {(bin / ("drench-" + p.solver)).string(), s.file.string(), "--participant",
                                        p.name, "--uri", uri, "--out", out.string()};
       argv.insert(argv.end(), sets.begin(), sets.end());
       ps.back().start(argv, threads);
     } else if (!commands[i].empty()) {
-      ps.push_back({"participant '" + p.name + "' (external: " + commands[i][0] + ")", log, -1, std::nullopt});
+      ps.push_back(
+          {"participant '" + p.name + "' (external: " + commands[i][0] + ")", log, -1, std::nullopt, p.name});
       ps.back().start(with_session(commands[i], p.name, uri), external_environment(p.name, uri));
     } else {
       print_join_instructions(s, p, uri);
@@ -285,6 +291,7 @@ void start_participants(const scene::Scene& s, const std::vector<std::vector<std
 // end after every participant had), or Ctrl-C.
 struct Watched {
   const Process* failed = nullptr;
+  const Process* first = nullptr;  // with the coupler blamed: a participant that had failed by then
   std::string hung;  // why the coupler counts as failed although it runs
   bool interrupted = false;
 };
@@ -310,7 +317,7 @@ void blame_the_coupler_first(std::vector<Process>& ps, Watched& w) {
   if (!w.failed || w.failed == &ps[0] || !w.hung.empty()) return;
   const auto t = Clock::now();
   while (!ps[0].poll() && since(t) < 0.5) std::this_thread::sleep_for(std::chrono::milliseconds(5));
-  if (ps[0].status && *ps[0].status != 0) w.failed = &ps[0];
+  if (ps[0].status && *ps[0].status != 0) w.first = std::exchange(w.failed, &ps[0]);
 }
 
 // Polls the children (ps[0] the coupler) until all are done, one fails, Ctrl-C comes, or the coupler is still
@@ -326,6 +333,8 @@ Watched watch(std::vector<Process>& ps, const RunOptions& o, const fs::path& out
     bool all_done = true, participants = true;
     for (auto& p : ps) {
       if (p.poll() && *p.status != 0 && !w.failed) w.failed = &p;
+      else if (p.status && *p.status != 0 && w.failed == &ps[0] && &p != &ps[0] && !w.first)
+        w.first = &p;
       all_done &= p.status.has_value();
       if (&p != &ps[0]) participants &= p.status.has_value();
     }
@@ -404,17 +413,16 @@ bool prepare_output(const fs::path& out, bool quiet) {
 }
 
 // What every child inherits: the loopback DDS configuration (unless the user set one), the OpenMP wait
-// policy, the scene's deadlines. False (and why on stderr) when the installation lacks the configuration.
-bool prepare_environment(const scene::Scene& s, const std::string& transport) {
+// policy, the scene's deadlines. Returns what is wrong when the installation lacks the configuration, else
+// an empty string.
+std::string prepare_environment(const scene::Scene& s, const std::string& transport) {
   if (transport == "dds" && !std::getenv("CYCLONEDDS_URI")) {
     // DDS must never reach beyond loopback unless the user configured it so.
     const fs::path config = loopback_dds_config();
     std::error_code ec;
-    if (!fs::exists(config, ec)) {
-      std::cerr << "drench run: the loopback DDS configuration " << config
-                << " is missing (a broken installation?); set CYCLONEDDS_URI to a Cyclone DDS configuration\n";
-      return false;
-    }
+    if (!fs::exists(config, ec))
+      return "the loopback DDS configuration \"" + config.string() +
+             "\" is missing (a broken installation?); set CYCLONEDDS_URI to a Cyclone DDS configuration";
     setenv("CYCLONEDDS_URI", ("file://" + config.string()).c_str(), 1);
   }
   // Several OpenMP processes share the cores and take turns: threads that spin while they wait (libgomp's
@@ -424,7 +432,7 @@ bool prepare_environment(const scene::Scene& s, const std::string& transport) {
   setenv("DRENCH_JOIN_TIMEOUT_MS", std::to_string(s.runtime.join_timeout_ms).c_str(), 1);
   setenv("DRENCH_WINDOW_TIMEOUT_MS", std::to_string(s.runtime.window_timeout_ms).c_str(), 1);
   setenv("DRENCH_HEARTBEAT_MS", std::to_string(s.runtime.heartbeat_ms).c_str(), 1);
-  return true;
+  return {};
 }
 
 std::vector<std::string> coupler_argv(const scene::Scene& s, const RunOptions& o, const Session& session,
@@ -541,6 +549,150 @@ void write_summary(const fs::path& out, const nlohmann::json& sum) {
   fs::rename(out / "summary.json.tmp", out / "summary.json", ec);
 }
 
+// --- summary.json of a run that did not end well ----------------------------------------------------------
+
+// How a run ended: summary.json's "status" ("ok" | "failed" | "interrupted") and "failure" (null unless
+// failed: {participant, exit_code, reason, log}, the log relative to DIR).
+struct Ending {
+  std::string status;
+  nlohmann::json failure;
+};
+
+Ending failed(const std::string& who, const nlohmann::json& exit_code, const std::string& reason,
+              const nlohmann::json& log) {
+  return {"failed", {{"participant", who}, {"exit_code", exit_code}, {"reason", reason}, {"log", log}}};
+}
+
+// A process's status (exit code, or 128 + signal) in words.
+std::string how_it_ended(int status) {
+  if (status <= 128 || status >= 128 + NSIG) return "exited with code " + std::to_string(status);
+  const char* abbrev = sigabbrev_np(status - 128);
+  return "killed by signal " + std::to_string(status - 128) +
+         (abbrev ? std::string(" (SIG") + abbrev + ")" : "");
+}
+
+// The process that summary.json names as the cause: the one drench run blames (stop_after), except a coupler
+// that exited 3, "a peer failed", after a participant had failed: the coupler only noticed that participant.
+const Process& cause_of(const Watched& w) {
+  const bool noticed = w.hung.empty() && w.first && w.failed->status == 3;
+  return noticed ? *w.first : *w.failed;
+}
+
+// The failure of a child: what ended it and, where the coupler said why the session ended (its summary's
+// "error"), the coupler's words.
+Ending child_failure(const Watched& w, const fs::path& out, const std::string& coupler_error) {
+  const Process& p = cause_of(w);
+  std::string reason = &p == w.failed && !w.hung.empty() ? w.hung : how_it_ended(*p.status);
+  if (!coupler_error.empty()) reason += "; drench-coupler: " + coupler_error;
+  return failed(p.name, *p.status, reason, p.log.lexically_relative(out).string());
+}
+
+// The keys of DESIGN §5 without values (a figure without a value is null), for a run that ended early: what
+// the processes left replaces them.
+nlohmann::json unknown_figures(const scene::Scene& s) {
+  const nlohmann::json none;
+  nlohmann::json sum = {{"scene", s.name},
+                        {"windows", none},
+                        {"simulated_time", none},
+                        {"leaks", none},
+                        {"min_distance_over_thickness", none},
+                        {"momentum_error", none},
+                        {"noslip_residual", none},
+                        {"particles_max", none},
+                        {"cloth_triangles", none},
+                        {"transport_us_per_window_median", none}};
+  sum["coupling"] = {{"ms_per_window_median", none}, {"ms_per_window_p99", none}, {"seconds_total", none},
+                     {"ccd_candidate_pairs", none},  {"impacts", none},           {"failsafe_zones", none}};
+  for (const char* phase : {"broadphase", "repulsion", "ccd", "friction"})
+    sum["coupling"]["phases_seconds"][phase] = none;
+  for (const auto& p : s.participants) sum["solvers"][p.name] = {{"seconds_total", none}};
+  if (s.surface) sum["surface"] = {{"frames", none}, {"intersections", none}, {"seconds_total", none}};
+  if (s.wetting) sum["wetting"] = {{"absorbed_mass", none}, {"mass_error", none}};
+  return sum;
+}
+
+// known's values over base's, object by object; unlike merge_patch, a null in known is a value, not a
+// removal.
+void overlay(nlohmann::json& base, const nlohmann::json& known) {
+  for (const auto& [key, value] : known.items()) {
+    if (value.is_object() && base.contains(key) && base[key].is_object())
+      overlay(base[key], value);
+    else
+      base[key] = value;
+  }
+}
+
+// What the coupler's progress.json says (windows done, the time reached, leaks so far; at most 0.2 s old)
+// for a coupler that wrote no summary: it was killed, or ended before its window loop.
+nlohmann::json progress_figures(const nlohmann::json& progress, bool verified) {
+  if (!progress.is_object()) return nlohmann::json::object();
+  nlohmann::json j = {{"windows", progress.value("window", nlohmann::json())},
+                      {"simulated_time", progress.value("t", nlohmann::json())}};
+  if (verified) j["leaks"] = progress.value("leaks", nlohmann::json());
+  return j;
+}
+
+// What the processes of a run left in DIR: the coupler's summary, its last progress, each solver's summary
+// (null where a process wrote none).
+struct Leftovers {
+  nlohmann::json coupler, progress;
+  std::map<std::string, nlohmann::json> solvers;
+};
+
+Leftovers read_leftovers(const scene::Scene& s, const fs::path& out) {
+  Leftovers left{
+      read_json(out / "logs" / "coupler_summary.json"), read_json(out / "logs" / "progress.json"), {}};
+  for (const auto& p : s.participants) left.solvers[p.name] = read_json(out / "solvers" / (p.name + ".json"));
+  return left;
+}
+
+// summary.json of a run that ended early, from what its processes left: the coupler's summary where it wrote
+// one (else its last progress), and each solver's. The energy ledger is the caller's (it writes energy.csv);
+// no surfaces are reconstructed and no mass books closed: those figures stay null.
+nlohmann::json early_summary(const scene::Scene& s, const RunOptions& o, const Leftovers& left,
+                             const Ending& e) {
+  nlohmann::json sum = unknown_figures(s);
+  if (left.coupler.is_object()) {
+    nlohmann::json coupler = left.coupler;
+    coupler.erase("exit_code");
+    coupler.erase("error");  // in failure.reason
+    overlay(sum, coupler);
+  } else {
+    overlay(sum, progress_figures(left.progress, o.verify));
+  }
+  for (const auto& [name, j] : left.solvers) {
+    if (!j.is_object()) continue;
+    overlay(sum["solvers"][name], j);
+    sum["solvers"][name].erase("exit_code");
+  }
+  sum["transport"] = o.transport;
+  sum["status"] = e.status;
+  sum["failure"] = e.failure;
+  return sum;
+}
+
+// The coupler's own word on why the session ended (its summary's "error"), or empty.
+std::string coupler_error(const fs::path& out) {
+  const nlohmann::json j = read_json(out / "logs" / "coupler_summary.json");
+  return j.is_object() && j.contains("error") && j["error"].is_string() ? j["error"].get<std::string>() : "";
+}
+
+// Writes summary.json (and energy.csv) of a run that ended early and returns `code`, drench run's exit code,
+// whatever happens here: the summary is what is known, never a second failure.
+int end_early(const scene::Scene& s, const RunOptions& o, const fs::path& out, Clock::time_point started,
+              const Ending& e, int code) {
+  try {
+    nlohmann::json sum = early_summary(s, o, read_leftovers(s, out), e);
+    sum["output"] = out.string();
+    sum["wall_seconds"] = since(started);
+    sum["energy"] = energy_summary(s, sum, out / "energy.csv");  // over the windows every solver reported
+    write_summary(out, sum);
+  } catch (const std::exception& x) {
+    std::cerr << "drench run: cannot write " << (out / "summary.json").string() << ": " << x.what() << "\n";
+  }
+  return code;
+}
+
 // A figure for people: 4 significant digits, "–" for null (a figure with no value).
 std::string figure(const nlohmann::json& v) {
   if (!v.is_number()) return v.is_null() ? "–" : v.dump();
@@ -577,6 +729,55 @@ void print_summary(const scene::Scene& s, const RunOptions& o, const nlohmann::j
             << "  frames:  " << (out / "frames").string() << " (open the .vtk.series files in ParaView)\n";
 }
 
+// The daemon, then one adapter per participant. Status "ok", or the failure of the one that could not be
+// started (the ones that were, stopped).
+Ending start_children(const scene::Scene& s, const RunOptions& o, const Session& session, const fs::path& out,
+                      const std::vector<std::vector<std::string>>& commands, std::vector<Process>& ps) {
+  std::vector<std::string> sets;
+  for (const auto& k : o.overrides) sets.insert(sets.end(), {"--set", k});
+  ps.push_back({"drench-coupler", out / "logs" / "coupler.log", -1, std::nullopt, "drench-coupler"});
+  try {
+    ps[0].start(coupler_argv(s, o, session, out, sets));
+    start_participants(s, commands, session.uri, out, sets, ps);
+  } catch (const std::exception& e) {
+    std::cerr << "drench run: " << e.what() << "\n";
+    stop_all(ps, std::chrono::milliseconds(2000));
+    const Process& p = ps.back();  // the one that did not start
+    return failed(p.name, nullptr, e.what(), p.log.lexically_relative(out).string());
+  }
+  return {"ok", nullptr};
+}
+
+// Everything after a run whose processes all ended well: summary.json (or what is known, when the coupler
+// wrote none or reconstruction failed), the figures on stdout. Returns drench run's exit code.
+int finish(const scene::Scene& s, const RunOptions& o, const fs::path& out, Clock::time_point started) {
+  nlohmann::json sum;
+  try {
+    sum = assemble_summary(s, o, out);
+  } catch (const std::exception& e) {
+    std::cerr << "drench run: surface reconstruction failed: " << e.what() << "\n";
+    if (g_interrupted) return end_early(s, o, out, started, {"interrupted", nullptr}, 130);
+    return end_early(
+        s, o, out, started,
+        failed("drench run", 1, std::string("surface reconstruction failed: ") + e.what(), nullptr), 1);
+  }
+  if (sum.is_null()) {
+    std::cerr << "drench run: drench-coupler wrote no summary ("
+              << (out / "logs" / "coupler_summary.json").string() << ")\n";
+    return end_early(s, o, out, started,
+                     failed("drench-coupler", 0, "exited with code 0 and wrote no logs/coupler_summary.json",
+                            "logs/coupler.log"),
+                     1);
+  }
+  sum["wall_seconds"] = since(started);
+  sum["time"] = time_breakdown(s, sum, sum["wall_seconds"].get<double>());
+  sum["status"] = "ok";
+  sum["failure"] = nullptr;
+  write_summary(out, sum);
+  if (!o.quiet) print_summary(s, o, sum, out);
+  return 0;
+}
+
 }  // namespace
 
 int run_scene(const RunOptions& o) {
@@ -594,23 +795,18 @@ int run_scene(const RunOptions& o) {
   const fs::path out = o.out.empty() ? s.output_dir : fs::absolute(o.out);
   if (!prepare_output(out, o.quiet)) return 2;
   const Session session = make_session(s, o.transport);
-  if (!prepare_environment(s, o.transport)) return 5;
+  if (const std::string why = prepare_environment(s, o.transport); !why.empty()) {
+    std::cerr << "drench run: " << why << "\n";
+    return end_early(s, o, out, started, failed("drench run", 5, why, nullptr), 5);
+  }
 
   // 2. The daemon, then one adapter per participant.
-  std::vector<std::string> sets;
-  for (const auto& k : o.overrides) sets.insert(sets.end(), {"--set", k});
   std::vector<Process> ps;
-  ps.push_back({"drench-coupler", out / "logs" / "coupler.log", -1, std::nullopt});
   std::signal(SIGINT, on_interrupt);
   std::signal(SIGTERM, on_interrupt);
-  try {
-    ps[0].start(coupler_argv(s, o, session, out, sets));
-    start_participants(s, commands, session.uri, out, sets, ps);
-  } catch (const std::exception& e) {
-    std::cerr << "drench run: " << e.what() << "\n";
-    stop_all(ps, std::chrono::milliseconds(2000));
+  if (const Ending e = start_children(s, o, session, out, commands, ps); e.failure.is_object()) {
     remove_leftover_segments(session.name);
-    return 5;
+    return end_early(s, o, out, started, e, 5);
   }
   if (!o.quiet)
     std::cerr << "drench run: " << s.name << " on " << o.transport << ", " << s.time.windows() << " windows, "
@@ -623,26 +819,11 @@ int run_scene(const RunOptions& o) {
   const Watched w = watch(ps, o, out, started, linger);
   const int stopped = w.interrupted || w.failed ? stop_after(w, ps, out) : 0;
   remove_leftover_segments(session.name);
-  if (stopped != 0) return stopped;
+  if (w.interrupted) return end_early(s, o, out, started, {"interrupted", nullptr}, stopped);
+  if (stopped != 0) return end_early(s, o, out, started, child_failure(w, out, coupler_error(out)), stopped);
 
   // 4. The summary.
-  nlohmann::json sum;
-  try {
-    sum = assemble_summary(s, o, out);
-  } catch (const std::exception& e) {
-    std::cerr << "drench run: surface reconstruction failed: " << e.what() << "\n";
-    return g_interrupted ? 130 : 1;
-  }
-  if (sum.is_null()) {
-    std::cerr << "drench run: drench-coupler wrote no summary (" << (out / "logs" / "coupler_summary.json").string()
-              << ")\n";
-    return 1;
-  }
-  sum["wall_seconds"] = since(started);
-  sum["time"] = time_breakdown(s, sum, sum["wall_seconds"].get<double>());
-  write_summary(out, sum);
-  if (!o.quiet) print_summary(s, o, sum, out);
-  return 0;
+  return finish(s, o, out, started);
 }
 
 }  // namespace drench::cli

@@ -15,7 +15,10 @@ struct RunOptions {
 };
 
 // Exit codes: 0 done; 2 bad input (nothing was started, or a child refused it); 1 a child failed (named on
-// stderr); 130 interrupted (Ctrl-C / SIGTERM: every child stopped, frames written so far kept).
+// stderr); 3 a coupler that did not end after every participant had; 5 drench's own failure (a child that
+// cannot be started); 130 interrupted (Ctrl-C / SIGTERM: every child stopped, frames written so far kept).
+// Once the output directory exists, DIR/summary.json is written however the run ends: "status" ok | failed |
+// interrupted, "failure" {participant, exit_code, reason, log} when failed (docs/running.md).
 int run_scene(const RunOptions& o);
 // drench check: run_scene's validation alone (scene, meshes, resource estimate); prints the estimate.
 // 0 valid, 2 refused.

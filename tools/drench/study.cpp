@@ -212,10 +212,12 @@ json run_record(const StudyOptions& o, const Setting& s) {
           {"settings", settings_json(s.values)}};
 }
 
-// A folder that holds a complete summary.json written for the same scene and overrides.
+// A folder that holds the summary.json of a run that ended well (drench run writes one for a failed or
+// interrupted run too, with its status; one without a status is older than that) for the same scene and
+// overrides.
 bool done_before(const StudyOptions& o, const Setting& s) {
   const json sum = read_json(s.dir / "summary.json");
-  return sum.is_object() && sum.contains("wall_seconds") &&
+  return sum.is_object() && sum.contains("wall_seconds") && sum.value("status", std::string("ok")) == "ok" &&
          read_json(s.dir / "study_settings.json") == run_record(o, s);
 }
 

@@ -2,7 +2,9 @@
 // directly so that it can also misbehave on purpose (bad declarations, NaN, hangs, self-kill).
 //   --name N --uri U --role fluid|cloth|kinematic [--points N] [--grow G] [--seed S] [--record FILE]
 //   [--version V] [--bad-triangle] [--nan-at K] [--inf-at K] [--wrong-count-at K] [--hang-at K]
-//   [--freeze-at K] [--kill-self-at K] [--progress]
+//   [--freeze-at K] [--kill-self-at K] [--exit-at K [--exit-code C]] [--progress]
+// --exit-at K: at the start of window K, exit with code C (default 3) without leaving the session, as a
+// solver that gives up does.
 // Exit: 0 done, 2 refused, 3 a peer failed or the session was aborted.
 #include <signal.h>
 #include <unistd.h>
@@ -25,7 +27,8 @@ int main(int argc, char** argv) {
   std::string name, uri, role = "fluid", record, library;
   int points = 200, grow = 0, cells = 12;
   long version = tr::kProtocolVersion, nan_at = -1, inf_at = -1, wrong_count_at = -1, hang_at = -1, freeze_at = -1,
-       kill_at = -1;
+       kill_at = -1, exit_at = -1;
+  int exit_code = 3;
   uint64_t seed = 1;
   bool bad_triangle = false, progress = false;
   for (int i = 1; i < argc; ++i) {
@@ -54,6 +57,8 @@ int main(int argc, char** argv) {
     else if (a == "--hang-at") hang_at = std::stol(next());
     else if (a == "--freeze-at") freeze_at = std::stol(next());
     else if (a == "--kill-self-at") kill_at = std::stol(next());
+    else if (a == "--exit-at") exit_at = std::stol(next());
+    else if (a == "--exit-code") exit_code = std::stoi(next());
     else if (a == "--progress") progress = true;
     else {
       std::cerr << "unknown option " << a << "\n";
@@ -85,6 +90,10 @@ int main(int argc, char** argv) {
       const long k = static_cast<long>(w->index);
       if (progress) std::fprintf(stderr, "%s: window %ld\n", name.c_str(), k);
       if (k == kill_at) raise(SIGKILL);
+      if (k == exit_at) {
+        std::fprintf(stderr, "%s: giving up at window %ld, exit code %d\n", name.c_str(), k, exit_code);
+        std::exit(exit_code);
+      }
       if (k == freeze_at) raise(SIGSTOP);
       if (k == hang_at)
         for (;;) std::this_thread::sleep_for(std::chrono::seconds(1));

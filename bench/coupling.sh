@@ -13,6 +13,7 @@
 # WINDOWS (default 100) sets windows per run. Needs build/bin/drench (./build.sh build).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source bench/lib.sh
 bin=build/bin/drench
 windows=${WINDOWS:-100}
 mode=${1:-full}
@@ -78,4 +79,4 @@ median() { awk -F'|' '{gsub(/ /, "", $10); print $10}'; }
   row 1 --ccd off
   row 1 --areal-density 0.1
   row 1 --areal-density 0.1 --legacy
-} | tee "$out"
+} | tee_keeping_notes "$out"

@@ -15,6 +15,7 @@
 # pattern) selects cases by name; STUDY_TIMEOUT (default 1800 s) stops a study that hangs.
 set -uo pipefail
 cd "$(dirname "$0")/.."
+source bench/lib.sh
 bin=build/bin/drench
 sdir=${SDIR:-/tmp/study}
 mode=${1:-full}
@@ -51,7 +52,7 @@ if [ "$mode" != report ]; then
     for m in impulse boundary_particles; do
       for dt in ${leak_dts//,/ }; do
         d="$sdir/leaks/${name}_${m}_$dt"
-        [ -f "$d/summary.json" ] && continue
+        summary_ok "$d" && continue
         timeout -k 10 "$study_timeout" "$bin" run "$scene" --out "$d" --quiet --set "coupling.method=$m" \
           --set "time.dt=$dt" --set "time.end=$end" > /dev/null 2> "$d.stderr"
       done
@@ -168,7 +169,8 @@ for name in names:
             if not isinstance(s, dict):
                 continue
             en = s.get("energy") or {}
-            print(f"| {name} | {m} | {d.rsplit('_', 1)[1]} | {s.get('windows')} | {s.get('leaks')} | "
+            w = s.get("windows") if s.get("status", "ok") == "ok" else f"{s.get('windows')} ({s['status']})"
+            print(f"| {name} | {m} | {d.rsplit('_', 1)[1]} | {w} | {s.get('leaks')} | "
                   f"{f(s.get('wall_seconds'), '{:.1f}')} | {f(en.get('speed_bound_ratio_max'))} | {f(en.get('cloth_stretch_max'))} |")
 print()
 print("## At equal error\n")

@@ -17,6 +17,7 @@
 # from wall-clock time x threads, which it does.
 set -euo pipefail
 cd "$(dirname "$0")/.."
+source bench/lib.sh
 bin=${BIN:-build/bin/drench}
 reps=${REPS:-3}
 threads=${THREADS:-$(nproc)}
@@ -126,4 +127,4 @@ print(f'| $mode | {d / n:,.0f} | {s / n:,.0f} | {d / s:.2f} |')"
   fi
   echo
   echo "For scale: splashsurf quotes 13.35 M particles in 2.5 s on 14 cores, about 2.6 core·µs per particle."
-} | tee "$out"
+} | tee_keeping_notes "$out"

@@ -73,3 +73,9 @@ add_dependencies(test_external drench drench-mesh drench_participant)
 
 # The C ABI's limits (drench_state) are tested through the library itself.
 target_link_libraries(test_fault_limits PRIVATE drench_participant)
+
+# bench/lib.sh (bench_notes.sh): the benchmarks rewrite their results files' tables and keep the "## Notes"
+# section below them.
+add_test(NAME bench_results_keep_their_notes
+  COMMAND bash ${CMAKE_CURRENT_SOURCE_DIR}/bench_notes.sh ${PROJECT_SOURCE_DIR})
+set_tests_properties(bench_results_keep_their_notes PROPERTIES LABELS unit TIMEOUT 30)

@@ -134,6 +134,29 @@ TEST(DrenchRunFailure, the_same_scene_without_the_fault_has_status_ok) {
   expect_nothing_left(run);
 }
 
+// An external command that fails before it joins: drench run stops the coupler, which was waiting for it (its
+// own word, "interrupted", is drench run's doing and not the reason); no window ran.
+TEST(DrenchRunFailure, an_external_command_that_fails_before_joining_is_named_with_0_windows) {
+  Watchdog dog(60s, "external command fails at once");
+  RunDir d("exit7");
+  nlohmann::json j = external_scene({});
+  j["participants"][0]["command"] = {"/bin/sh", "-c", "exit 7"};
+  const fs::path out = d.dir / "out";
+  Child run({kBin + "/drench", "run", d.scene(j).string(), "--out", out.string()}, d.dir / "run.log",
+            {"OMP_NUM_THREADS=1"});
+  ASSERT_EQ(run.wait_for(40s), 1) << run.log();
+  const nlohmann::json s = read_summary(out);
+  ASSERT_TRUE(s.is_object()) << run.log();
+  expect_contract_keys(s);
+  EXPECT_EQ(s["status"], "failed");
+  EXPECT_EQ(s["failure"]["participant"], "drops");
+  EXPECT_EQ(s["failure"]["exit_code"], 7);
+  EXPECT_EQ(s["failure"]["reason"], "exited with code 7") << s["failure"].dump(2);
+  EXPECT_EQ(s["windows"], 0);
+  EXPECT_EQ(frames_of(out, "cloth"), 1) << "the cloth's start state only: it never got a window";
+  expect_nothing_left(run);
+}
+
 // A NaN in a participant's state is bad input on the wire: the coupler ends the session with exit 2, and so
 // does drench run (the participant, told that the session ended, may exit first; the coupler is the cause).
 TEST(DrenchRunFailure, a_coupler_that_rejects_a_participants_state_is_named_with_exit_code_2) {

@@ -671,10 +671,12 @@ nlohmann::json early_summary(const scene::Scene& s, const RunOptions& o, const L
   return sum;
 }
 
-// The coupler's own word on why the session ended (its summary's "error"), or empty.
+// The coupler's own word on why the session ended (its summary's "error"), or empty; empty too when it ended
+// because drench run stopped it (exit code 4: it only says that it was interrupted).
 std::string coupler_error(const fs::path& out) {
   const nlohmann::json j = read_json(out / "logs" / "coupler_summary.json");
-  return j.is_object() && j.contains("error") && j["error"].is_string() ? j["error"].get<std::string>() : "";
+  if (!j.is_object() || j.value("exit_code", nlohmann::json()) == 4) return "";
+  return j.contains("error") && j["error"].is_string() ? j["error"].get<std::string>() : "";
 }
 
 // Writes summary.json (and energy.csv) of a run that ended early and returns `code`, drench run's exit code,

@@ -139,16 +139,17 @@ bool Coupler::changed_since(const Pair& pr, int pass) const {
 }
 
 // The room a point's box leaves around its candidate path, for what impulses change before the point must
-// be requeried (in h, and in its path's length). A particle that leaves its box is requeried alone, so its
-// room is small. A mesh vertex that leaves its box takes a fresh broad phase: on a light cloth under a jet
-// (examples/jet_on_cloth.json) a room of 0.1 took 2.6 broad phases per window and a room of 1 took 1.02, at
-// twice the candidate pairs (the same CCD tests, the same results). A vertex of inverse mass 0 is never
-// moved by an impulse.
+// be requeried. A particle that leaves its box is requeried alone, so its room is small: 0.1 (h + path). A
+// mesh vertex that leaves its box takes a fresh broad phase, so its room is h + 0.1 path. On a light cloth
+// under a jet (examples/jet_on_cloth.json) 0.1 (h + path) took 2.6 broad phases per window, and h + path
+// and h + 0.1 path 1.02, with the same results; under heavy rain (bench-coupling --areal-density 0.1),
+// where vertices are flung far within a window, h + path gave 580 K pairs per window and h + 0.1 path 69 K.
+// A vertex of inverse mass 0 is never moved by an impulse.
 Aabb Coupler::reserved_box(int i, double dt) const {
   const Vec3 end = x0_[i] + dt * v_[i];
   Aabb box = swept_box(x0_[i], end);
-  const double room = slot_[i] < 0 && w_[i] > 0 ? 1.0 : 0.1;
-  box.inflate(room * (params_.thickness + (end - x0_[i]).norm()));
+  const double h = params_.thickness, path = (end - x0_[i]).norm();
+  box.inflate(slot_[i] < 0 && w_[i] > 0 ? h + 0.1 * path : 0.1 * (h + path));
   return box;
 }
 

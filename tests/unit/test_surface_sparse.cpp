@@ -6,6 +6,7 @@
 #include <omp.h>
 
 #include <algorithm>
+#include <cmath>
 #include <random>
 
 #include "drench/geometry/triangle_triangle.hpp"
@@ -87,8 +88,9 @@ Reconstruction run(const Frame& f, ReconstructParams p, bool contact, int thread
   return r;
 }
 
-TEST(SurfaceSparse, field_equals_the_dense_field_at_every_node) {
-  const Frame f = sagging_sheet_frame();
+// The sparse field against the dense one at every node of a grid around the particles, plain and
+// contact-aware, with the same counts of nodes and contributions.
+void expect_field_equals_the_dense_field(const Frame& f) {
   FieldParams fp;
   fp.particle_radius = kRadius;
   fp.support = 4 * kRadius;
@@ -129,6 +131,35 @@ TEST(SurfaceSparse, field_equals_the_dense_field_at_every_node) {
     // The stray drops leave most of the grid empty: the blocks hold a small part of it.
     EXPECT_LT(sparse.phi.size(), dense.size() / 4) << what;
   }
+}
+
+TEST(SurfaceSparse, field_equals_the_dense_field_at_every_node) {
+  expect_field_equals_the_dense_field(sagging_sheet_frame());
+}
+
+// A sheet folded along x = 0 into a steep V (two halves of separate meshes, so a walk over the mesh from
+// one half cannot reach the other), with fluid inside the fold and under both halves: the hidden particles
+// are hidden by a triangle of either half, often one far from the last that hid.
+TEST(SurfaceSparse, field_equals_the_dense_field_in_a_fold) {
+  Frame f;
+  for (const double side : {-1.0, 1.0}) {
+    test::TriMesh half =
+        test::grid_sheet(20, Vec3(0.05 * side, 0, 0), Vec3::UnitX(), Vec3::UnitZ(), 0.1, 0.2);
+    const int offset = int(f.cloth.vertices.size());
+    for (Vec3 v : half.vertices) f.cloth.vertices.push_back(Vec3(v[0], 1.5 * std::abs(v[0]) - 0.05, v[2]));
+    for (Tri t : half.triangles) f.cloth.triangles.push_back({t[0] + offset, t[1] + offset, t[2] + offset});
+  }
+  std::mt19937_64 rng(8);
+  std::uniform_real_distribution<double> jitter(-0.2 * kSpacing, 0.2 * kSpacing);
+  for (Vec3 x : test::lattice(Vec3(-0.05, -0.06, -0.04), Vec3(0.05, 0.04, 0.04), kSpacing,
+                              [](const Vec3&) { return true; })) {
+    x += Vec3(jitter(rng), jitter(rng), jitter(rng));
+    // Vertical distance from the fold, which is at least the distance from it.
+    const double above = x[1] - (1.5 * std::abs(x[0]) - 0.05);
+    if (std::abs(above) > 2 * kGap && above < 0.03 && above > -0.012) f.particles.push_back(x);
+  }
+  for (int d = 0; d < 5; ++d) f.particles.push_back(Vec3(0.2, 0.2 + 0.004 * d, -0.2 + 0.1 * d));
+  expect_field_equals_the_dense_field(f);
 }
 
 TEST(SurfaceSparse, surface_is_the_dense_surface) {

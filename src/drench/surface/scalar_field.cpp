@@ -1,8 +1,10 @@
 #include "drench/surface/scalar_field.hpp"
 
 #include <algorithm>
+#include <array>
 #include <cassert>
 #include <cmath>
+#include <limits>
 #include <numeric>
 
 namespace drench {
@@ -125,30 +127,43 @@ struct FieldContext {
   double delta;
 };
 
-// The paper's contact steps (§4, Figure 2) at node x, whose candidates (the cloth triangles whose boxes
-// meet its reach) are not empty. False when the node takes no part: within δ of the cloth (b), or nothing
-// left once the particles it does not see are taken back out of `sums` (a). With `view` (x's view of the
-// same candidates), each particle is tested only against the triangles whose boxes are no farther than it.
-bool contact_steps(const FieldContext& c, const Vec3& x, NodeSums& sums, std::span<const uint32_t> candidates,
-                   ClothVisibility::NodeView* view, FieldStats& st) {
+// The paper's contact steps (§4, Figure 2) at a node with cloth candidates. `within_delta`: whether the node
+// lies within δ of the cloth; `each(f)` calls f(q, d2) for the particles q within R of the node, in
+// cell-list order; `hidden(q, d2)`: whether the cloth hides particle q from the node. False when the node
+// takes no part: within δ of the cloth (b), or nothing left once the particles it does not see are taken
+// back out of `sums` (a), in the order they were added.
+template <class Each, class Hidden>
+bool contact_steps(const FieldContext& c, bool within_delta, NodeSums& sums, Each&& each, Hidden&& hidden,
+                   FieldStats& st) {
   ++st.near_cloth_nodes;
-  if (view ? c.cloth->within(*view, c.delta) : c.cloth->distance(x, candidates) <= c.delta) {
+  if (within_delta) {
     ++st.delta_reset_nodes;
     return false;
   }
-  c.cl.around(x, [&](uint32_t q) {
-    const Vec3& xq = c.cl.sorted[q];
-    const double d2 = (xq - x).squaredNorm();
-    if (d2 >= c.W.R2) return;
+  each([&](uint32_t q, double d2) {
     ++st.tested_contributions;
-    if (!(view ? c.cloth->occluded(*view, xq, d2) : c.cloth->occluded(x, xq, candidates))) return;
+    if (!hidden(q, d2)) return;
     ++st.occluded_contributions;
     const double vw = c.volume[q] * c.W(d2);
     sums.w -= vw;
-    sums.s -= vw * xq;
+    sums.s -= vw * c.cl.sorted[q];
   });
   // w is about 1 in the bulk: what is left after taking every neighbour out is rounding.
   return sums.w > 1e-9;
+}
+
+// The contact steps at node x of the dense path: its particles gathered from the cell list, each tested
+// against every candidate (the cloth triangles whose boxes meet x's box grown by R).
+bool dense_contact_steps(const FieldContext& c, const Vec3& x, NodeSums& sums,
+                         std::span<const uint32_t> candidates, FieldStats& st) {
+  auto each = [&](auto&& f) {
+    c.cl.around(x, [&](uint32_t q) {
+      const double d2 = (c.cl.sorted[q] - x).squaredNorm();
+      if (d2 < c.W.R2) f(q, d2);
+    });
+  };
+  auto hidden = [&](uint32_t q, double) { return c.cloth->occluded(x, c.cl.sorted[q], candidates); };
+  return contact_steps(c, c.cloth->distance(x, candidates) <= c.delta, sums, each, hidden, st);
 }
 
 // phi at node x from its final sums; false when nothing is left (the node stays outside).
@@ -188,16 +203,59 @@ std::vector<char> cloth_cells(const CellList& cl, const ClothVisibility& cloth, 
   return near;
 }
 
+// The particles within R of each node of a block, with their squared distances, each node's in the order
+// they were added (a chain through `next` per node).
+class Contributions {
+ public:
+  void clear() {
+    all_.clear();
+    head_.fill(kEnd);
+    tail_.fill(kEnd);
+  }
+  void add(int n, uint32_t q, double d2) {
+    const uint32_t at = uint32_t(all_.size());
+    all_.push_back({q, kEnd, d2});
+    uint32_t& tail = tail_[std::size_t(n)];
+    (tail == kEnd ? head_[std::size_t(n)] : all_[tail].next) = at;
+    tail = at;
+  }
+  // Calls f(q, d2) for node n's particles, in order.
+  template <class F>
+  void each(int n, F&& f) const {
+    for (uint32_t k = head_[std::size_t(n)]; k != kEnd; k = all_[k].next) f(all_[k].q, all_[k].d2);
+  }
+
+ private:
+  static constexpr uint32_t kEnd = std::numeric_limits<uint32_t>::max();
+  struct Entry {
+    uint32_t q, next;
+    double d2;
+  };
+  std::vector<Entry> all_;
+  std::array<uint32_t, BlockField::kNodes> head_, tail_;
+};
+
 // Per-thread scratch of the sparse path.
 struct BlockScratch {
   std::vector<NodeSums> sums = std::vector<NodeSums>(BlockField::kNodes);
-  std::vector<uint32_t> block_candidates, row_candidates, candidates;
+  std::vector<uint32_t> block_candidates, slice_candidates;
+  std::vector<ClothVisibility::RowView> rows =
+      std::vector<ClothVisibility::RowView>(BlockField::kBlock * BlockField::kBlock);
+  uint64_t cloth_rows = 0;      // bit j + kBlock k: row (j, k) of the block has cloth candidates
+  Contributions contributions;  // of the nodes in `cloth_rows`
   ClothVisibility::NodeView view;
+  // Per particle (cell-list order) the triangle that last hid it from a node of this thread: where the walk
+  // for the next node starts.
+  std::vector<uint32_t> hint;
 };
 
 // The plain sums of one block's nodes: every particle near the block is splatted onto the block's nodes
-// within R, particles in cell-list order, so each node adds its particles in the dense path's order.
-void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std::vector<NodeSums>& sums) {
+// within R, particles in cell-list order, so each node adds its particles in the dense path's order. With
+// kRecord, every contribution to a node of a row in `rows` (bit j + kBlock k for row (j, k)) is also
+// added to `record`.
+template <bool kRecord>
+void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std::vector<NodeSums>& sums,
+                 uint64_t rows, Contributions& record) {
   const NodeGrid& g = f.grid;
   const CellList& cl = c.cl;
   const auto lo = f.lo(s), hi = f.hi(s);
@@ -222,58 +280,96 @@ void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std:
             // Rounding is monotone: dy² + dz² >= R² leaves every d² of the row >= R².
             const double dy = xq[1] - first[1], dz = xq[2] - first[2];
             if (dy * dy + dz * dz >= c.W.R2) continue;
+            const bool keep = kRecord && (rows >> (j - lo[1] + BlockField::kBlock * (k - lo[2])) & 1);
             for (int i = n0[0]; i <= n1[0]; ++i) {
               const double d2 = (xq - g.position(i, j, k)).squaredNorm();
               if (d2 >= c.W.R2) continue;
-              sums[std::size_t(BlockField::local(i - lo[0], j - lo[1], k - lo[2]))].add(c.volume[q] * c.W(d2),
-                                                                                        xq);
+              const int n = BlockField::local(i - lo[0], j - lo[1], k - lo[2]);
+              sums[std::size_t(n)].add(c.volume[q] * c.W(d2), xq);
+              if (keep) record.add(n, q, d2);
             }
           }
       }
     }
 }
 
+// The contact steps at node n of a block, whose view (without a slab yet) is b.view: the particles are
+// those the splat recorded, the walks start from b.hint.
+bool block_contact_steps(const FieldContext& c, int n, NodeSums& sums, BlockScratch& b, FieldStats& st) {
+  ClothVisibility::NodeView& v = b.view;
+  auto each = [&](auto&& f) { b.contributions.each(n, f); };
+  auto hidden = [&](uint32_t q, double) { return c.cloth->occluded(v, c.cl.sorted[q], b.hint[q]); };
+  // The slab only where it serves: not for a node within δ.
+  const bool near = c.cloth->within(v, c.delta);
+  if (!near) c.cloth->slab(v);
+  return contact_steps(c, near, sums, each, hidden, st);
+}
+
+// The block's cloth candidates (b.block_candidates): the triangles whose boxes meet the block's nodes' box
+// grown by R; empty without cloth.
+void block_candidates(const FieldContext& c, const BlockField& f, std::size_t s, BlockScratch& b) {
+  b.block_candidates.clear();
+  if (!c.cloth) return;
+  const NodeGrid& g = f.grid;
+  const auto lo = f.lo(s), hi = f.hi(s);
+  Aabb box;
+  box.add(g.position(lo[0], lo[1], lo[2]));
+  box.add(g.position(hi[0] - 1, hi[1] - 1, hi[2] - 1));
+  box.inflate(c.W.R * (1 + 1e-9));
+  c.cloth->near(box, b.block_candidates);
+}
+
+// The cloth near each row of the block's nodes (b.rows, b.cloth_rows), from the block's candidates through
+// those near each plane of rows.
+void block_rows(const FieldContext& c, const BlockField& f, std::size_t s, BlockScratch& b) {
+  const NodeGrid& g = f.grid;
+  const auto lo = f.lo(s), hi = f.hi(s);
+  b.cloth_rows = 0;
+  for (int k = lo[2]; k < hi[2]; ++k) {
+    Aabb plane;
+    plane.add(g.position(lo[0], lo[1], k));
+    plane.add(g.position(hi[0] - 1, hi[1] - 1, k));
+    plane.inflate(c.W.R * (1 + 1e-9));
+    c.cloth->near(plane, b.block_candidates, b.slice_candidates);
+    for (int j = lo[1]; j < hi[1]; ++j) {
+      const int r = j - lo[1] + BlockField::kBlock * (k - lo[2]);
+      const Vec3 x0 = g.position(lo[0], j, k), x1 = g.position(hi[0] - 1, j, k);
+      c.cloth->row_view(x0[0], x1[0], x0[1], x0[2], c.W.R, b.slice_candidates, b.rows[std::size_t(r)]);
+      if (!b.rows[std::size_t(r)].triangles.empty()) b.cloth_rows |= uint64_t(1) << r;
+    }
+  }
+}
+
 // One block of the sparse field: the plain sums, then the contact steps where a cloth triangle is within
-// reach of the block, then phi.
+// reach of a node, then phi.
 void fill_block(const FieldContext& c, BlockField& f, std::size_t s, BlockScratch& b, FieldStats& st) {
   const NodeGrid& g = f.grid;
   const auto lo = f.lo(s), hi = f.hi(s);
-  splat_block(c, f, s, b.sums);
-  b.block_candidates.clear();
-  if (c.cloth) {
-    Aabb box;
-    box.add(g.position(lo[0], lo[1], lo[2]));
-    box.add(g.position(hi[0] - 1, hi[1] - 1, hi[2] - 1));
-    box.inflate(c.W.R * (1 + 1e-9));
-    c.cloth->near(box, b.block_candidates);
+  block_candidates(c, f, s, b);
+  b.cloth_rows = 0;
+  if (!b.block_candidates.empty()) block_rows(c, f, s, b);
+  if (b.cloth_rows) {
+    b.contributions.clear();
+    splat_block<true>(c, f, s, b.sums, b.cloth_rows, b.contributions);
+  } else {
+    splat_block<false>(c, f, s, b.sums, 0, b.contributions);
   }
+  // No kept candidate is farther than a particle within R, or than δ.
+  const double keep = std::max(c.W.R, c.delta);
   float* phi = f.phi.data() + s * BlockField::kNodes;
   for (int k = lo[2]; k < hi[2]; ++k)
     for (int j = lo[1]; j < hi[1]; ++j) {
-      // The cloth near this row of nodes, then near each node: the same set as the hash gives the node.
-      b.row_candidates.clear();
-      if (!b.block_candidates.empty()) {
-        Aabb row;
-        row.add(g.position(lo[0], j, k));
-        row.add(g.position(hi[0] - 1, j, k));
-        row.inflate(c.W.R * (1 + 1e-9));
-        c.cloth->near(row, b.block_candidates, b.row_candidates);
-      }
+      const int r = j - lo[1] + BlockField::kBlock * (k - lo[2]);
+      const bool near = b.cloth_rows >> r & 1;
       for (int i = lo[0]; i < hi[0]; ++i) {
         const int n = BlockField::local(i - lo[0], j - lo[1], k - lo[2]);
         NodeSums& sums = b.sums[std::size_t(n)];
         if (!sums.any) continue;
         const Vec3 x = g.position(i, j, k);
-        if (!b.row_candidates.empty()) {
-          Aabb reach;
-          reach.add(x);
-          reach.inflate(c.W.R);
-          c.cloth->near(reach, b.row_candidates, b.candidates);
-          if (!b.candidates.empty()) {
-            c.cloth->view(x, b.candidates, b.view);
-            if (!contact_steps(c, x, sums, b.candidates, &b.view, st)) continue;
-          }
-        }
+        // The cloth near the row, then near the node: the same set as the hash gives the node.
+        if (near && c.cloth->view(x[0], b.rows[std::size_t(r)], keep, b.view) &&
+            !block_contact_steps(c, n, sums, b, st))
+          continue;
         node_phi(c, x, sums, phi[n], st);
       }
     }
@@ -313,7 +409,7 @@ std::vector<float> scalar_field(std::span<const Vec3> particles, const FieldPara
               reach.add(x);
               reach.inflate(W.R);
               cloth->near(reach, candidates);
-              if (!candidates.empty() && !contact_steps(c, x, sums, candidates, nullptr, local)) continue;
+              if (!candidates.empty() && !dense_contact_steps(c, x, sums, candidates, local)) continue;
             }
           }
           node_phi(c, x, sums, phi[grid.index(i, j, k)], local);
@@ -338,6 +434,7 @@ BlockField scalar_field_sparse(std::span<const Vec3> particles, const FieldParam
   {
     FieldStats local;
     BlockScratch scratch;
+    if (c.cloth) scratch.hint.assign(cl.sorted.size(), ClothVisibility::NodeView::kNone);
 #pragma omp for schedule(dynamic, 1) nowait
     for (std::ptrdiff_t s = 0; s < blocks; ++s) fill_block(c, f, std::size_t(s), scratch, local);
 #pragma omp critical

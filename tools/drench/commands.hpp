@@ -39,7 +39,7 @@ struct BenchCouplingOptions {
   int frame_every = 10;
   bool json = false;
   bool row = false;  // print one Markdown table row (for bench/)
-  bool legacy = false;  // the coupler before its persistent broad phase (legacy_coupler.hpp), for comparison
+  bool legacy = false;  // the coupler as of drench 3d045a7 (legacy_coupler.hpp), for comparison
 };
 int bench_coupling(const BenchCouplingOptions& options);
 

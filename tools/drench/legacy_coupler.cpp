@@ -1,4 +1,4 @@
-// The coupler before the persistent broad phase, for bench-coupling --legacy only (legacy_coupler.hpp).
+// The coupler as of drench 3d045a7, for bench-coupling --legacy only (legacy_coupler.hpp).
 #include "legacy_coupler.hpp"
 
 #include <Eigen/Dense>

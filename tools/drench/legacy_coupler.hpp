@@ -1,6 +1,7 @@
 #pragma once
-// The coupler as it was before the persistent broad phase (drench 3d045a7): a spatial hash rebuilt every
-// window and a full broad phase again whenever a mesh vertex left its reserved box. Kept only so that
+// The coupler as it was at drench 3d045a7: its pairs in the order of the hash's cells, every CCD pass over
+// every pair, a full broad phase again whenever a mesh vertex left its reserved box. It uses today's
+// SpatialHash (so its broad phase got faster with it). Kept only so that
 // `drench bench-coupling --legacy` can report before-and-after figures in one run; it is not part of the
 // library and goes when that comparison is no longer wanted.
 #include "drench/coupling/coupler.hpp"

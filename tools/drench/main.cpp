@@ -41,7 +41,7 @@ int main(int argc, char** argv) {
   bench->add_flag("--json", bc.json, "print the summary as JSON");
   bench->add_flag("--row", bc.row, "print one Markdown table row (used by bench/coupling.sh)");
   bench->add_flag("--legacy", bc.legacy,
-                  "run the coupler as it was before its persistent broad phase (before-and-after figures)");
+                  "run the coupler as it was at drench 3d045a7 (before-and-after figures)");
 
   drench::cli::ReconstructOptions ro;
   auto* rec = app.add_subcommand("reconstruct",

@@ -187,16 +187,17 @@ void Coupler::add_pair(int p, int tri) {
 }
 
 // Particles that impulses moved off their reserved boxes: grow the boxes and pair them with the triangles
-// the grown boxes reach.
+// the grown boxes reach (the broad phase's hash of the triangles' boxes, which stay as they are until the
+// next broad phase), by ascending index.
 void Coupler::requery_particles(double dt) {
   std::sort(requery_.begin(), requery_.end());
   requery_.erase(std::unique(requery_.begin(), requery_.end()), requery_.end());
   std::vector<uint32_t> found;
   for (int p : requery_) {
     if (!renew_reserved_box(p, dt)) continue;
-    if (tri_index_stale_) tri_index_.update(tri_boxes_), tri_index_stale_ = false;
     found.clear();
-    tri_index_.query(reserved_[p], found);
+    tri_hash_.query(reserved_[p], [&](uint32_t t) { found.push_back(t); });
+    std::sort(found.begin(), found.end());
     for (uint32_t t : found) add_pair(p, static_cast<int>(t));
   }
   requery_.clear();
@@ -226,8 +227,8 @@ void Coupler::tangential(int p, int tri, const Vec3& b, const Vec3& n, double dv
   apply_impulse(p, tri, b, ((scale - 1.0) / w_eff) * vt);
 }
 
-// Once per window: reserved boxes, triangle boxes, the persistent triangle index brought up to date (only
-// triangles that left their fat boxes are re-inserted), and each particle's triangles.
+// Once per window (and again when a mesh vertex leaves its reserved box): reserved boxes, triangle boxes,
+// and each particle's triangles.
 void Coupler::broad_phase(double dt) {
   const size_t n = x0_.size();
   reserved_.resize(n);
@@ -242,49 +243,43 @@ void Coupler::broad_phase(double dt) {
   extra_pairs_.clear();
   pair_range_.assign(n, {0, 0});
   pairs_from_broad_phase_ = 0;
-  tri_index_stale_ = true;  // brought up to date by the first requery that needs it
-  if (tris_.empty() || particles_.empty()) return;
+  if (tris_.empty() || particles_.empty()) return tri_hash_.build({}, 1.0);
   collect_pairs();
   pairs_from_broad_phase_ = pairs_.size();  // every pair is new to the CCD: changed_in_pass_ is all pass 0
 }
 
-// Each particle's triangles, by ascending index, particles in order. The particles that may meet the mesh
-// are hashed afresh (two linear passes: they all move) and each triangle queries them: reading a few
-// particles per cell beats each particle reading the triangles of its cells. Chunks of triangles run
-// concurrently; their pairs are then counted out per particle in chunk order, so that each particle's
-// triangles stay ascending and the pairs are those of one serial loop.
+// Each particle's triangles, by ascending index, particles in order. The triangles' boxes are hashed afresh
+// (they all move; a dense grid of cells about a triangle's box wide, boxes stored in floats in their
+// buckets) and each particle that may meet the mesh queries its reserved box, which covers a cell or two;
+// its few triangles are then sorted. Chunks of particles run concurrently and are joined in chunk order: the
+// pairs are those of one serial loop. (Hashing the particles and letting each triangle query them cost
+// 1.6 times as much with this hash at the paper's setting of bench-coupling.)
 void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle
   double extent = 0;
   for (const Aabb& b : tri_boxes_) all.add(b.lo), all.add(b.hi), extent += (b.hi - b.lo).maxCoeff();
-  near_.clear();
-  near_boxes_.clear();
-  for (size_t k = 0; k < particles_.size(); ++k)
-    if (all.overlaps(reserved_[particles_[k]]))
-      near_.push_back(static_cast<int>(k)), near_boxes_.push_back(reserved_[particles_[k]]);
-  if (near_.empty()) return;
-  particle_hash_.build(near_boxes_, std::max(kParticleCellOverTriangle * extent / tri_boxes_.size(), 1e-12));
-  const size_t n = tri_boxes_.size();
-  const int chunks = parallel::chunks_for(n, 512);
-  chunk_found_.resize(chunks);
+  tri_hash_.build(tri_boxes_, std::max(extent / tri_boxes_.size(), 1e-12));
+  const size_t n = particles_.size();
+  const int chunks = parallel::chunks_for(n, 1024);
+  chunk_pairs_.resize(chunks);
   parallel::for_chunks(n, chunks, [&](int c, size_t begin, size_t end) {
-    std::vector<std::pair<uint32_t, uint32_t>>& out = chunk_found_[c];  // (near particle, triangle)
+    std::vector<Pair>& out = chunk_pairs_[c];
     out.clear();
-    for (size_t t = begin; t < end; ++t)
-      particle_hash_.query(tri_boxes_[t], [&](uint32_t j) { out.emplace_back(j, static_cast<uint32_t>(t)); });
+    for (size_t k = begin; k < end; ++k) {
+      const int p = particles_[k];
+      if (!all.overlaps(reserved_[p])) continue;
+      const size_t first = out.size();
+      tri_hash_.query(reserved_[p], [&](uint32_t t) { out.push_back({p, static_cast<int>(t)}); });
+      std::sort(out.begin() + first, out.end(), [](const Pair& x, const Pair& y) { return x.tri < y.tri; });
+    }
   });
-  near_first_.assign(near_.size() + 1, 0);
-  for (int c = 0; c < chunks; ++c)
-    for (const auto& [j, t] : chunk_found_[c]) ++near_first_[j + 1];
-  for (size_t j = 0; j < near_.size(); ++j) near_first_[j + 1] += near_first_[j];
-  pairs_.resize(near_first_.back());
-  std::vector<int> cursor(near_first_.begin(), near_first_.end() - 1);
-  for (int c = 0; c < chunks; ++c)
-    for (const auto& [j, t] : chunk_found_[c])
-      pairs_[cursor[j]++] = {particles_[near_[j]], static_cast<int>(t)};
-  for (size_t j = 0; j < near_.size(); ++j)
-    pair_range_[particles_[near_[j]]] = {static_cast<int>(near_first_[j]),
-                                         static_cast<int>(near_first_[j + 1])};
+  for (const auto& chunk : chunk_pairs_) pairs_.insert(pairs_.end(), chunk.begin(), chunk.end());
+  for (size_t k = 0; k < pairs_.size();) {  // each particle's pairs are one run
+    size_t e = k + 1;
+    while (e < pairs_.size() && pairs_[e].particle == pairs_[k].particle) ++e;
+    pair_range_[pairs_[k].particle] = {static_cast<int>(k), static_cast<int>(e)};
+    k = e;
+  }
 }
 
 // Proximity at the window's start (eq. 1): the closest-feature distance below h. Pairs are examined

@@ -6,7 +6,6 @@
 #include <unordered_set>
 #include <vector>
 
-#include "drench/geometry/box_index.hpp"
 #include "drench/geometry/spatial_hash.hpp"
 #include "drench/geometry/vec.hpp"
 
@@ -169,18 +168,10 @@ class Coupler {
   std::vector<Aabb> tri_boxes_;  // per triangle: the reserved boxes of its vertices, inflated by h
   std::vector<Pair> pairs_;  // the broad phase's pairs (per particle by ascending triangle), then requeries'
   size_t pairs_from_broad_phase_ = 0;
-  // The triangles' boxes for the particles' requeries inside a window, kept across windows: the boxes
-  // change a little per window and the index re-inserts only those that left their fat boxes (BoxIndex).
-  // Brought up to date only in a broad phase whose window has a requery.
-  BoxIndex tri_index_;
-  bool tri_index_stale_ = true;
-  // The broad phase's hash of the particles near the mesh, rebuilt per window (collect_pairs).
-  static constexpr double kParticleCellOverTriangle = 1.0;  // its cell over the mean triangle box extent
-  SpatialHash particle_hash_;
-  std::vector<int> near_;           // positions in particles_ of the particles near the mesh
-  std::vector<Aabb> near_boxes_;    // their reserved boxes
-  std::vector<size_t> near_first_;  // near particle j's pairs are pairs_[near_first_[j] .. [j + 1])
-  std::vector<std::vector<std::pair<uint32_t, uint32_t>>> chunk_found_;  // per thread chunk of triangles
+  // The broad phase's hash of the triangles' boxes, rebuilt per window (collect_pairs; the requeries inside
+  // the window use it too), and the pairs that each chunk of particles found.
+  SpatialHash tri_hash_;
+  std::vector<std::vector<Pair>> chunk_pairs_;
   std::vector<std::vector<Contact>> chunk_contacts_;
   std::unordered_set<uint64_t> extra_pairs_;     // keys of the pairs that requeries added
   std::vector<int> requery_;                     // particles that left their reserved boxes

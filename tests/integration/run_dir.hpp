@@ -100,6 +100,17 @@ inline std::string command_of(pid_t pid) {
   return s;
 }
 
+// Waits up to `limit` for a child of `parent` whose command line contains `name`; its pid, or -1.
+inline pid_t wait_for_child(pid_t parent, const std::string& name, std::chrono::milliseconds limit) {
+  const auto deadline = std::chrono::steady_clock::now() + limit;
+  do {
+    for (pid_t p : children_of(parent))
+      if (command_of(p).find(name) != std::string::npos) return p;
+    std::this_thread::sleep_for(std::chrono::milliseconds(1));
+  } while (std::chrono::steady_clock::now() < deadline);
+  return -1;
+}
+
 // Waits until the run in `out` reports more than `window` windows done.
 inline bool wait_for_progress(const fs::path& out, int window, std::chrono::seconds limit) {
   const auto deadline = std::chrono::steady_clock::now() + limit;

@@ -570,12 +570,7 @@ TEST(DrenchRunFault, a_coupler_stopped_after_every_participant_ended_is_stopped_
   const fs::path scene = d.scene(j), out = d.dir / "out";
   const auto t0 = std::chrono::steady_clock::now();
   Child run({kBin + "/drench", "run", scene.string(), "--out", out.string()}, d.dir / "run.log");
-  pid_t coupler = -1;
-  while (coupler < 0 && std::chrono::steady_clock::now() - t0 < 5s) {
-    for (pid_t p : children_of(run.pid()))
-      if (command_of(p).find("drench-coupler") != std::string::npos) coupler = p;
-    std::this_thread::sleep_for(1ms);
-  }
+  const pid_t coupler = wait_for_child(run.pid(), "drench-coupler", 5s);
   ASSERT_GT(coupler, 0) << run.log();
   ASSERT_EQ(kill(coupler, SIGSTOP), 0);
   const auto rc = run.wait_for(20s);

@@ -285,14 +285,8 @@ TEST(DrenchRunFailure, a_coupler_that_does_not_end_is_named_and_nothing_is_made_
       {{{"name", "water"}, {"solver", "external"}, {"role", "fluid"}, {"command", {"/bin/true"}}}});
   j["runtime"] = {{"join_timeout_ms", 1000}, {"window_timeout_ms", 1000}, {"heartbeat_ms", 200}};
   const fs::path out = d.dir / "out";
-  const auto t0 = std::chrono::steady_clock::now();
   Child run({kBin + "/drench", "run", d.scene(j).string(), "--out", out.string()}, d.dir / "run.log");
-  pid_t coupler = -1;
-  while (coupler < 0 && std::chrono::steady_clock::now() - t0 < 5s) {
-    for (pid_t p : children_of(run.pid()))
-      if (command_of(p).find("drench-coupler") != std::string::npos) coupler = p;
-    std::this_thread::sleep_for(1ms);
-  }
+  const pid_t coupler = wait_for_child(run.pid(), "drench-coupler", 5s);
   ASSERT_GT(coupler, 0) << run.log();
   ASSERT_EQ(kill(coupler, SIGSTOP), 0);
   ASSERT_EQ(run.wait_for(20s), 3) << run.log();

@@ -89,6 +89,13 @@ TEST(SpatialHash, a_box_far_from_the_others_and_boxes_too_large_to_insert_are_fo
             (std::vector<uint32_t>{505}));  // the far box alone
 }
 
+TEST(SpatialHash, a_box_far_below_the_others_on_every_axis_is_found_and_leaves_the_others_found) {
+  Scene s = random_scene(500, 1.0, 5);
+  s.boxes.insert(s.boxes.begin(), box_at(Vec3::Constant(-3e7), Vec3::Constant(0.001)));  // id 0, far below
+  s.queries.push_back(box_at(Vec3::Constant(-3e7), Vec3::Constant(0.5)));
+  expect_brute_force(s, 0.01);
+}
+
 TEST(SpatialHash, boxes_that_touch_or_overlap_by_less_than_a_float_are_reported) {
   // A box that shares one face with the query (lo == hi exactly), and boxes one double ulp inside and
   // outside it, at coordinates where a float ulp is a million times coarser.

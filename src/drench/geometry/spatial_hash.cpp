@@ -1,5 +1,6 @@
 #include "drench/geometry/spatial_hash.hpp"
 
+#include <algorithm>
 #include <bit>
 #include <cassert>
 #include <limits>
@@ -16,29 +17,51 @@ SpatialHash::FloatBox SpatialHash::to_floats(const Aabb& box) {
 }
 
 // Each box's first and last cells; boxes that span too many cells, or whose cells lie too far from the
-// others for 32 bits, go to the oversized list. Returns the number of (box, cell) entries to store.
+// others for 32 bits, go to the oversized list. The entries' cells are kept relative to the least first
+// cell, or, when some box lies too far from it for 32 bits, to the median first cell, so that one box far
+// away on any side cannot push the others out. Returns the number of (box, cell) entries to store.
 size_t SpatialHash::place_boxes() {
+  constexpr int64_t far = std::numeric_limits<int32_t>::max();
   first_.resize(boxes_.size()), last_cell_.resize(boxes_.size());
-  base_ = Cell::Constant(std::numeric_limits<int64_t>::max());
+  ref_ = Cell::Constant(std::numeric_limits<int64_t>::max());
+  Cell reach = Cell::Constant(std::numeric_limits<int64_t>::min());
   for (size_t i = 0; i < boxes_.size(); ++i) {
     if (boxes_[i].empty()) continue;
     first_[i] = cell_of(boxes_[i].lo), last_cell_[i] = cell_of(boxes_[i].hi);
     inserted_[i] = (last_cell_[i] - first_[i] + Cell::Ones()).prod() <= kMaxCellsPerBox;
-    if (inserted_[i]) base_ = base_.cwiseMin(first_[i]);
+    if (inserted_[i]) ref_ = ref_.cwiseMin(first_[i]), reach = reach.cwiseMax(last_cell_[i]);
   }
+  if (((reach - ref_).array() > far).any()) ref_ = median_first_cell();
+  base_ = Cell::Constant(std::numeric_limits<int64_t>::max());
+  top_ = Cell::Constant(std::numeric_limits<int64_t>::min());
   size_t total = 0;
-  top_ = base_;
   for (size_t i = 0; i < boxes_.size(); ++i) {
-    if (inserted_[i] && (last_cell_[i] - base_).maxCoeff() > std::numeric_limits<int32_t>::max())
+    if (inserted_[i] &&
+        (((first_[i] - ref_).array() < -far).any() || ((last_cell_[i] - ref_).array() > far).any()))
       inserted_[i] = 0;
     if (!inserted_[i]) {
       if (!boxes_[i].empty()) oversized_.push_back(static_cast<uint32_t>(i));
       continue;
     }
-    top_ = top_.cwiseMax(last_cell_[i]);
+    base_ = base_.cwiseMin(first_[i]), top_ = top_.cwiseMax(last_cell_[i]);
     total += static_cast<size_t>((last_cell_[i] - first_[i] + Cell::Ones()).prod());
   }
+  if (total == 0) base_ = top_ = Cell::Zero();
   return total;
+}
+
+SpatialHash::Cell SpatialHash::median_first_cell() const {
+  Cell median = Cell::Zero();
+  std::vector<int64_t> v;
+  for (int k = 0; k < 3; ++k) {
+    v.clear();
+    for (size_t i = 0; i < boxes_.size(); ++i)
+      if (inserted_[i]) v.push_back(first_[i][k]);
+    if (v.empty()) continue;
+    std::nth_element(v.begin(), v.begin() + v.size() / 2, v.end());
+    median[k] = v[v.size() / 2];
+  }
+  return median;
 }
 
 void SpatialHash::build(std::span<const Aabb> boxes, double cell_size) {
@@ -85,7 +108,7 @@ void SpatialHash::build(std::span<const Aabb> boxes, double cell_size) {
     if (!inserted_[i]) continue;
     Entry e;
     e.box = to_floats(boxes_[i]);
-    for (int k = 0; k < 3; ++k) e.first[k] = static_cast<int32_t>(first_[i][k] - base_[k]);
+    for (int k = 0; k < 3; ++k) e.first[k] = static_cast<int32_t>(first_[i][k] - ref_[k]);
     e.id = static_cast<uint32_t>(i);
     for_each_bucket(i, [&](uint32_t b) { entries_[fill_[b]++] = e; });
   }

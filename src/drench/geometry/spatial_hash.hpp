@@ -41,7 +41,7 @@ class SpatialHash {
   };
   struct Entry {
     FloatBox box;      // the box in floats
-    int32_t first[3];  // its first cell, relative to base_
+    int32_t first[3];  // its first cell, relative to ref_
     uint32_t id;
   };
   static FloatBox to_floats(const Aabb& box);
@@ -65,10 +65,12 @@ class SpatialHash {
   static constexpr int64_t kMaxCellsPerBox = 4096;
   static constexpr size_t kDenseCellsPerEntry = 4;
   size_t place_boxes();
+  Cell median_first_cell() const;
 
   double cell_ = 1, inv_cell_ = 1;
   uint32_t mask_ = 0;
-  Cell base_ = Cell::Zero();  // the least first cell; entries' first cells are relative to it
+  Cell ref_ = Cell::Zero();                        // the entries' first cells are stored relative to this one
+  Cell base_ = Cell::Zero();                       // the least first cell of the boxes in the buckets
   Cell top_ = Cell::Zero(), dims_ = Cell::Ones();  // the greatest last cell; the cells from base_ to top_
   bool dense_ = false;                             // buckets are the cells base_ .. top_ (else hashed cells)
   std::vector<uint32_t> start_;                    // bucket b holds entries_[start_[b] .. start_[b+1])
@@ -94,7 +96,7 @@ void SpatialHash::query(const Aabb& box, F&& f) const {
     return;
   }
   const FloatBox q = to_floats(box);
-  const Cell rel = lo - base_;  // the query's first cell, in the entries' frame
+  const Cell rel = lo - ref_;  // the query's first cell, in the entries' frame
   // A dense grid holds nothing outside base_ .. top_: only the cells inside are visited. The first shared
   // cell below is unchanged by the clamp (no entry's first cell lies below base_).
   const Cell from = dense_ ? lo.cwiseMax(base_) : lo, to = dense_ ? hi.cwiseMin(top_) : hi;
@@ -107,9 +109,9 @@ void SpatialHash::query(const Aabb& box, F&& f) const {
         for (; e != end; ++e) {
           if (!e->box.overlaps(q)) continue;
           // Report the pair only in the first cell the two boxes share, so that it is reported once.
-          if (std::max<int64_t>(e->first[0], rel[0]) != x - base_[0] ||
-              std::max<int64_t>(e->first[1], rel[1]) != y - base_[1] ||
-              std::max<int64_t>(e->first[2], rel[2]) != z - base_[2])
+          if (std::max<int64_t>(e->first[0], rel[0]) != x - ref_[0] ||
+              std::max<int64_t>(e->first[1], rel[1]) != y - ref_[1] ||
+              std::max<int64_t>(e->first[2], rel[2]) != z - ref_[2])
             continue;
           if (boxes_[e->id].overlaps(box)) f(e->id);
         }

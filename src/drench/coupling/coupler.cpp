@@ -253,7 +253,7 @@ void Coupler::broad_phase(double dt) {
 // buckets) and each particle that may meet the mesh queries its reserved box, which covers a cell or two;
 // its few triangles are then sorted. Chunks of particles run concurrently and are joined in chunk order: the
 // pairs are those of one serial loop. (Hashing the particles and letting each triangle query them took
-// 1.3-1.4 times as long with this hash at the paper's setting of bench-coupling.)
+// 1.3-1.5 times as long with this hash at the paper's setting of bench-coupling.)
 void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle
   double extent = 0;

@@ -89,7 +89,7 @@ TEST(DrenchRunFailure, an_external_participant_that_exits_3_is_named_in_a_failed
       d.dir / "run.log", {"OMP_NUM_THREADS=1"});
   const auto rc = run.wait_for(40s);
   ASSERT_TRUE(rc.has_value()) << run.log();
-  EXPECT_EQ(*rc, 1) << "drench run's exit code for a failed child: " << run.log();
+  EXPECT_EQ(*rc, 3) << "drench run's exit code for a failed child (DESIGN: 3, a peer failed): " << run.log();
   const nlohmann::json s = read_summary(out);
   ASSERT_TRUE(s.is_object()) << "no summary.json: " << run.log();
   expect_contract_keys(s);
@@ -144,7 +144,7 @@ TEST(DrenchRunFailure, an_external_command_that_fails_before_joining_is_named_wi
   const fs::path out = d.dir / "out";
   Child run({kBin + "/drench", "run", d.scene(j).string(), "--out", out.string()}, d.dir / "run.log",
             {"OMP_NUM_THREADS=1"});
-  ASSERT_EQ(run.wait_for(40s), 1) << run.log();
+  ASSERT_EQ(run.wait_for(40s), 3) << run.log();
   const nlohmann::json s = read_summary(out);
   ASSERT_TRUE(s.is_object()) << run.log();
   expect_contract_keys(s);
@@ -203,7 +203,7 @@ TEST(DrenchRunFailure, a_killed_adapter_is_named_with_the_windows_done_so_far) {
   kill(victim, SIGKILL);
   const auto rc = run.wait_for(10s);
   ASSERT_TRUE(rc.has_value()) << run.log();
-  EXPECT_EQ(*rc, 1) << run.log();
+  EXPECT_EQ(*rc, 3) << run.log();
   const nlohmann::json s = read_summary(out);
   ASSERT_TRUE(s.is_object()) << run.log();
   expect_contract_keys(s);

@@ -371,7 +371,7 @@ TEST(ExternalRun, an_external_command_that_fails_stops_the_run_naming_it) {
   j["participants"][0]["command"] = {"/bin/sh", "-c", "echo joining {uri} as {name}; exit 7"};
   const fs::path scene = d.write(j, "failing.json");
   Child run({kBin + "/drench", "run", scene.string(), "--out", (d.dir / "out").string()}, d.dir / "run.log");
-  ASSERT_EQ(run.wait_for(20s), 1) << run.log();
+  ASSERT_EQ(run.wait_for(20s), 3) << run.log();  // DESIGN: 3, a peer failed
   EXPECT_NE(run.log().find("participant 'water' (external: /bin/sh) failed with exit code 7"), std::string::npos)
       << run.log();
   // The tail of its log: {uri} and {name} were replaced.

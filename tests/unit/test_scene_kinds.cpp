@@ -88,5 +88,21 @@ TEST(SceneKinds, a_key_of_another_kind_is_refused_naming_it) {
       << refusal(j);
 }
 
+// The coupler's own names are refused: a participant called so would write the coupler's log file.
+TEST(SceneKinds, a_participant_named_as_the_coupler_is_refused) {
+  nlohmann::json j = three_kinds();
+  EXPECT_EQ(refusal(j), "") << "positive control: the scene itself is read";
+  for (const char* name : {"coupler", "drench-coupler"}) {
+    j = three_kinds();
+    j["participants"][1]["name"] = name;
+    EXPECT_NE(refusal(j).find("'participants[1].name' '" + std::string(name) + "' is the coupler's own name"),
+              std::string::npos)
+        << refusal(j);
+  }
+  j = three_kinds();
+  j["participants"][1]["name"] = "coupler2";
+  EXPECT_EQ(refusal(j), "") << "a name that only begins like it is fine";
+}
+
 }  // namespace
 }  // namespace drench::scene

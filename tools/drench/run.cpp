@@ -477,7 +477,7 @@ int stop_after(const Watched& w, std::vector<Process>& ps, const fs::path& out) 
   std::cerr << "drench run: " << f.label << " failed with exit code " << *f.status << "; log " << f.log.string()
             << ":\n"
             << f.tail(8);
-  return *f.status == 2 ? 2 : 1;
+  return *f.status == 2 ? 2 : 3;  // DESIGN: 3 a peer failed; 2 when what it refused was bad input
 }
 
 // The fluid's books across processes: what the fluid solvers started with and emitted must be in their

@@ -104,6 +104,9 @@ ParticipantSpec read_participant(const json& j, const std::string& where, const 
   for (char c : s.name)
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-'))
       p.fail(p.key("name"), "'" + s.name + "' may hold only letters, digits, '_' and '-'");
+  // drench run writes the coupler's log as logs/coupler.log and names it drench-coupler in summary.json.
+  if (s.name == "coupler" || s.name == "drench-coupler")
+    p.fail(p.key("name"), "'" + s.name + "' is the coupler's own name (logs/coupler.log, summary.json's failure)");
   if (s.name.size() > transport::kMaxNameLength)
     p.fail(p.key("name"), "is longer than " + std::to_string(transport::kMaxNameLength) + " characters");
   if (!p.has("solver")) p.fail(p.key("solver"), "is required");

@@ -104,6 +104,10 @@ for name, scene, sets, rc, secs in runs:
     w = s.get("windows")
     water = g(s, "solvers", "water") or {}
     excess = e.get("excess_relative_max")
+    # A run that failed or was interrupted still writes its summary: its figures cover the windows it did.
+    status, failure = s.get("status"), s.get("failure") or {}
+    if status not in (None, "ok"):
+        rc = f"{rc} ({status}{': ' + str(failure.get('participant')) if failure else ''}; figures to its end)"
     print(f"| {name} | {rc} | {f(w)} | {f(s.get('particles_max'))} | {f(s.get('leaks'))} | "
           f"{f(e.get('speed_bound_ratio_max'))} ({f(e.get('speed_bound_ratio_p99'))}) | {f(e.get('cloth_stretch_max'))} | "
           f"{'–' if excess is None else f'{100*excess:.2g} %'} | "

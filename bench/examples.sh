@@ -206,6 +206,10 @@ for ex, variant, dt, d, rc, secs in runs:
         continue
     sph = g(s, "solvers", "water", "solver_seconds")
     cl = g(s, "solvers", "cloth", "solver_seconds")
+    # A failed or interrupted run writes its summary too: its figures cover the windows it did.
+    if s.get("status") not in (None, "ok"):
+        who = (s.get("failure") or {}).get("participant")
+        rc = f"{rc} ({s['status']}{': ' + str(who) if who else ''}; figures to its end)"
     print(f"| {ex} | {variant or '–'} | {dt} | {s.get('windows')} | {s.get('particles_max')} | "
           f"{s.get('leaks')} | {f(s.get('min_distance_over_thickness'))} | "
           f"{f(g(s,'coupling','ms_per_window_median'), '{:.1f}')} ({f(g(s,'coupling','ms_per_window_p99'), '{:.0f}')}) | "

@@ -759,9 +759,9 @@ int finish(const scene::Scene& s, const RunOptions& o, const fs::path& out, Cloc
   } catch (const std::exception& e) {
     std::cerr << "drench run: surface reconstruction failed: " << e.what() << "\n";
     if (g_interrupted) return end_early(s, o, out, started, {"interrupted", nullptr}, 130);
-    return end_early(
+    return end_early(  // DESIGN: 5, a failure of drench itself
         s, o, out, started,
-        failed("drench run", 1, std::string("surface reconstruction failed: ") + e.what(), nullptr), 1);
+        failed("drench run", 5, std::string("surface reconstruction failed: ") + e.what(), nullptr), 5);
   }
   if (sum.is_null()) {
     std::cerr << "drench run: drench-coupler wrote no summary ("
@@ -769,7 +769,7 @@ int finish(const scene::Scene& s, const RunOptions& o, const fs::path& out, Cloc
     return end_early(s, o, out, started,
                      failed("drench-coupler", 0, "exited with code 0 and wrote no logs/coupler_summary.json",
                             "logs/coupler.log"),
-                     1);
+                     5);
   }
   sum["wall_seconds"] = since(started);
   sum["time"] = time_breakdown(s, sum, sum["wall_seconds"].get<double>());

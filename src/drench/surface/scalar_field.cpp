@@ -203,36 +203,22 @@ std::vector<char> cloth_cells(const CellList& cl, const ClothVisibility& cloth, 
   return near;
 }
 
-// The particles within R of each node of a block, with their squared distances, each node's in the order
-// they were added (a chain through `next` per node).
+// The particles within R of each node of a block, each node's in the order they were added (increasing
+// cell-list index), one list per node. A list per node rather than one chain through all of them: the
+// contact loop reads a node's list in sequence instead of chasing links through megabytes of entries, and
+// the lists keep their room from block to block (a chain's one array grew, and was copied, to several MB
+// per thread). The squared distances are not kept: the contact loop computes them again, bit for bit the
+// same expression, for the few particles the cloth hides.
 class Contributions {
  public:
   void clear() {
-    all_.clear();
-    head_.fill(kEnd);
-    tail_.fill(kEnd);
+    for (std::size_t n = 0; n < BlockField::kNodes; ++n) lists_[n].clear();
   }
-  void add(int n, uint32_t q, double d2) {
-    const uint32_t at = uint32_t(all_.size());
-    all_.push_back({q, kEnd, d2});
-    uint32_t& tail = tail_[std::size_t(n)];
-    (tail == kEnd ? head_[std::size_t(n)] : all_[tail].next) = at;
-    tail = at;
-  }
-  // Calls f(q, d2) for node n's particles, in order.
-  template <class F>
-  void each(int n, F&& f) const {
-    for (uint32_t k = head_[std::size_t(n)]; k != kEnd; k = all_[k].next) f(all_[k].q, all_[k].d2);
-  }
+  void add(int n, uint32_t q) { lists_[std::size_t(n)].push_back(q); }
+  std::span<const uint32_t> of(int n) const { return lists_[std::size_t(n)]; }
 
  private:
-  static constexpr uint32_t kEnd = std::numeric_limits<uint32_t>::max();
-  struct Entry {
-    uint32_t q, next;
-    double d2;
-  };
-  std::vector<Entry> all_;
-  std::array<uint32_t, BlockField::kNodes> head_, tail_;
+  std::array<std::vector<uint32_t>, BlockField::kNodes> lists_;
 };
 
 // Per-thread scratch of the sparse path.
@@ -286,7 +272,7 @@ void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std:
               if (d2 >= c.W.R2) continue;
               const int n = BlockField::local(i - lo[0], j - lo[1], k - lo[2]);
               sums[std::size_t(n)].add(c.volume[q] * c.W(d2), xq);
-              if (keep) record.add(n, q, d2);
+              if (keep) record.add(n, q);
             }
           }
       }
@@ -297,7 +283,10 @@ void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std:
 // those the splat recorded, the walks start from b.hint.
 bool block_contact_steps(const FieldContext& c, int n, NodeSums& sums, BlockScratch& b, FieldStats& st) {
   ClothVisibility::NodeView& v = b.view;
-  auto each = [&](auto&& f) { b.contributions.each(n, f); };
+  // d2 as the splat computed it.
+  auto each = [&](auto&& f) {
+    for (uint32_t q : b.contributions.of(n)) f(q, (c.cl.sorted[q] - v.node).squaredNorm());
+  };
   auto hidden = [&](uint32_t q, double) { return c.cloth->occluded(v, c.cl.sorted[q], b.hint[q]); };
   // The slab only where it serves: not for a node within δ.
   const bool near = c.cloth->within(v, c.delta);

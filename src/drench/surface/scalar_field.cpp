@@ -127,27 +127,32 @@ struct FieldContext {
   double delta;
 };
 
-// The paper's contact steps (§4, Figure 2) at a node with cloth candidates. `within_delta`: whether the node
-// lies within δ of the cloth; `each(f)` calls f(q, d2) for the particles q within R of the node, in
-// cell-list order; `hidden(q, d2)`: whether the cloth hides particle q from the node. False when the node
+// The paper's contact steps (§4, Figure 2) at node x, which has cloth candidates. `within_delta`: whether
+// the node lies within δ of the cloth; `each(f)` calls f(q) for the particles q within R of the node, in
+// cell-list order; `hidden(q)`: whether the cloth hides particle q from the node. False when the node
 // takes no part: within δ of the cloth (b), or nothing left once the particles it does not see are taken
 // back out of `sums` (a), in the order they were added.
 template <class Each, class Hidden>
-bool contact_steps(const FieldContext& c, bool within_delta, NodeSums& sums, Each&& each, Hidden&& hidden,
-                   FieldStats& st) {
+bool contact_steps(const FieldContext& c, const Vec3& x, bool within_delta, NodeSums& sums, Each&& each,
+                   Hidden&& hidden, FieldStats& st) {
   ++st.near_cloth_nodes;
   if (within_delta) {
     ++st.delta_reset_nodes;
     return false;
   }
-  each([&](uint32_t q, double d2) {
-    ++st.tested_contributions;
-    if (!hidden(q, d2)) return;
-    ++st.occluded_contributions;
-    const double vw = c.volume[q] * c.W(d2);
+  // Counted here rather than in `st`, which the calls in `hidden` could alias.
+  std::size_t tested = 0, occluded = 0;
+  each([&](uint32_t q) {
+    ++tested;
+    if (!hidden(q)) return;
+    ++occluded;
+    // The squared distance as the splat and the gather compute it: only a hidden particle needs it.
+    const double vw = c.volume[q] * c.W((c.cl.sorted[q] - x).squaredNorm());
     sums.w -= vw;
     sums.s -= vw * c.cl.sorted[q];
   });
+  st.tested_contributions += tested;
+  st.occluded_contributions += occluded;
   // w is about 1 in the bulk: what is left after taking every neighbour out is rounding.
   return sums.w > 1e-9;
 }
@@ -159,11 +164,11 @@ bool dense_contact_steps(const FieldContext& c, const Vec3& x, NodeSums& sums,
   auto each = [&](auto&& f) {
     c.cl.around(x, [&](uint32_t q) {
       const double d2 = (c.cl.sorted[q] - x).squaredNorm();
-      if (d2 < c.W.R2) f(q, d2);
+      if (d2 < c.W.R2) f(q);
     });
   };
-  auto hidden = [&](uint32_t q, double) { return c.cloth->occluded(x, c.cl.sorted[q], candidates); };
-  return contact_steps(c, c.cloth->distance(x, candidates) <= c.delta, sums, each, hidden, st);
+  auto hidden = [&](uint32_t q) { return c.cloth->occluded(x, c.cl.sorted[q], candidates); };
+  return contact_steps(c, x, c.cloth->distance(x, candidates) <= c.delta, sums, each, hidden, st);
 }
 
 // phi at node x from its final sums; false when nothing is left (the node stays outside).
@@ -283,15 +288,14 @@ void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std:
 // those the splat recorded, the walks start from b.hint.
 bool block_contact_steps(const FieldContext& c, int n, NodeSums& sums, BlockScratch& b, FieldStats& st) {
   ClothVisibility::NodeView& v = b.view;
-  // d2 as the splat computed it.
   auto each = [&](auto&& f) {
-    for (uint32_t q : b.contributions.of(n)) f(q, (c.cl.sorted[q] - v.node).squaredNorm());
+    for (uint32_t q : b.contributions.of(n)) f(q);
   };
-  auto hidden = [&](uint32_t q, double) { return c.cloth->occluded(v, c.cl.sorted[q], b.hint[q]); };
+  auto hidden = [&](uint32_t q) { return c.cloth->occluded(v, c.cl.sorted[q], b.hint[q]); };
   // The slab only where it serves: not for a node within δ.
   const bool near = c.cloth->within(v, c.delta);
   if (!near) c.cloth->slab(v);
-  return contact_steps(c, near, sums, each, hidden, st);
+  return contact_steps(c, v.node, near, sums, each, hidden, st);
 }
 
 // The block's cloth candidates (b.block_candidates): the triangles whose boxes meet the block's nodes' box

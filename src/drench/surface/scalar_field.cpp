@@ -328,7 +328,7 @@ void block_rows(const FieldContext& c, const BlockField& f, std::size_t s, Block
       const int r = j - lo[1] + BlockField::kBlock * (k - lo[2]);
       const Vec3 x0 = g.position(lo[0], j, k), x1 = g.position(hi[0] - 1, j, k);
       c.cloth->row_view(x0[0], x1[0], x0[1], x0[2], c.W.R, b.slice_candidates, b.rows[std::size_t(r)]);
-      if (!b.rows[std::size_t(r)].triangles.empty()) b.cloth_rows |= uint64_t(1) << r;
+      if (!b.rows[std::size_t(r)].empty()) b.cloth_rows |= uint64_t(1) << r;
     }
   }
 }

@@ -120,22 +120,30 @@ void ClothVisibility::row_view(double x0, double x1, double y, double z, double 
   row.y = y;
   row.z = z;
   row.R = R;
-  row.triangles.clear();
-  row.lo_x.clear();
-  row.hi_x.clear();
-  row.yz2.clear();
+  // Room for all of `from`, written in place: four push_backs per triangle (each checking and moving its
+  // vector's end) cost more than the rest of the loop. Grown only, never shrunk, as the node views.
+  if (row.triangles.size() < from.size()) {
+    row.triangles.resize(from.size());
+    row.lo_x.resize(from.size());
+    row.hi_x.resize(from.size());
+    row.yz2.resize(from.size());
+  }
   // The bounds Aabb::inflate gives a node's box: in y and z the same for every node of the row.
   const Aabb box{Vec3(x0 - R, y - R, z - R), Vec3(x1 + R, y + R, z + R)};
+  std::size_t n = 0;
   for (uint32_t f : from) {
     const Aabb& b = boxes_[f];
-    if (!overlap(b, box)) continue;
+    // overlap(b, box) with y first: `from` is cut to the row's plane (its x and z within a hair of the
+    // row's), so y is what mostly decides.
+    if (!(b.lo[1] <= box.hi[1] && box.lo[1] <= b.hi[1] && overlap(b, box))) continue;
     const double dy = std::max({b.lo[1] - y, y - b.hi[1], 0.0}),
                  dz = std::max({b.lo[2] - z, z - b.hi[2], 0.0});
-    row.triangles.push_back(f);
-    row.lo_x.push_back(b.lo[0]);
-    row.hi_x.push_back(b.hi[0]);
-    row.yz2.push_back(dy * dy + dz * dz);
+    row.triangles[n] = f;
+    row.lo_x[n] = b.lo[0];
+    row.hi_x[n] = b.hi[0];
+    row.yz2[n++] = dy * dy + dz * dz;
   }
+  row.count = n;
 }
 
 bool ClothVisibility::view(double x, const RowView& row, double keep, NodeView& v) const {
@@ -143,16 +151,16 @@ bool ClothVisibility::view(double x, const RowView& row, double keep, NodeView& 
   v.node = Vec3(x, row.y, row.z);
   v.reach = Aabb{Vec3(x - R, row.y - R, row.z - R), Vec3(x + R, row.y + R, row.z + R)};
   // Room for every triangle of the row, never shrunk (resizing down and up again would clear it each time).
-  if (v.triangles.size() < row.triangles.size()) {
-    v.triangles.resize(row.triangles.size());
-    v.bound2.resize(row.triangles.size());
+  if (v.triangles.size() < row.count) {
+    v.triangles.resize(row.count);
+    v.bound2.resize(row.count);
   }
   v.last_hit = NodeView::kNone;
   // The row's triangles already meet the node's box in y and z: x decides whether one is a candidate.
   const double lo = v.reach.lo[0], hi = v.reach.hi[0], keep2 = keep * keep * (1 + 1e-6) + 1e-24;
   bool any = false;
   std::size_t kept = 0, nearest = 0;
-  for (std::size_t k = 0; k < row.triangles.size(); ++k) {
+  for (std::size_t k = 0; k < row.count; ++k) {
     if (!(row.lo_x[k] <= hi && lo <= row.hi_x[k])) continue;
     any = true;
     const double dx = std::max({row.lo_x[k] - x, x - row.hi_x[k], 0.0}), b2 = dx * dx + row.yz2[k];

@@ -36,8 +36,10 @@ class ClothVisibility {
   // and the squared distance of its box from the row's line (in y and z).
   struct RowView {
     double y = 0, z = 0, R = 0;
+    std::size_t count = 0;  // the first `count` entries of each array are the row's (the arrays only grow)
     std::vector<uint32_t> triangles;
     std::vector<double> lo_x, hi_x, yz2;
+    bool empty() const { return count == 0; }
   };
   // Replaces `row` with the row's view of the triangles in `from` (which must hold every triangle whose box
   // meets the box of the row's nodes grown by R).

@@ -127,27 +127,32 @@ struct FieldContext {
   double delta;
 };
 
-// The paper's contact steps (§4, Figure 2) at a node with cloth candidates. `within_delta`: whether the node
-// lies within δ of the cloth; `each(f)` calls f(q, d2) for the particles q within R of the node, in
-// cell-list order; `hidden(q, d2)`: whether the cloth hides particle q from the node. False when the node
+// The paper's contact steps (§4, Figure 2) at node x, which has cloth candidates. `within_delta`: whether
+// the node lies within δ of the cloth; `each(f)` calls f(q) for the particles q within R of the node, in
+// cell-list order; `hidden(q)`: whether the cloth hides particle q from the node. False when the node
 // takes no part: within δ of the cloth (b), or nothing left once the particles it does not see are taken
 // back out of `sums` (a), in the order they were added.
 template <class Each, class Hidden>
-bool contact_steps(const FieldContext& c, bool within_delta, NodeSums& sums, Each&& each, Hidden&& hidden,
-                   FieldStats& st) {
+bool contact_steps(const FieldContext& c, const Vec3& x, bool within_delta, NodeSums& sums, Each&& each,
+                   Hidden&& hidden, FieldStats& st) {
   ++st.near_cloth_nodes;
   if (within_delta) {
     ++st.delta_reset_nodes;
     return false;
   }
-  each([&](uint32_t q, double d2) {
-    ++st.tested_contributions;
-    if (!hidden(q, d2)) return;
-    ++st.occluded_contributions;
-    const double vw = c.volume[q] * c.W(d2);
+  // Counted here rather than in `st`, which the calls in `hidden` could alias.
+  std::size_t tested = 0, occluded = 0;
+  each([&](uint32_t q) {
+    ++tested;
+    if (!hidden(q)) return;
+    ++occluded;
+    // The squared distance as the splat and the gather compute it: only a hidden particle needs it.
+    const double vw = c.volume[q] * c.W((c.cl.sorted[q] - x).squaredNorm());
     sums.w -= vw;
     sums.s -= vw * c.cl.sorted[q];
   });
+  st.tested_contributions += tested;
+  st.occluded_contributions += occluded;
   // w is about 1 in the bulk: what is left after taking every neighbour out is rounding.
   return sums.w > 1e-9;
 }
@@ -159,11 +164,11 @@ bool dense_contact_steps(const FieldContext& c, const Vec3& x, NodeSums& sums,
   auto each = [&](auto&& f) {
     c.cl.around(x, [&](uint32_t q) {
       const double d2 = (c.cl.sorted[q] - x).squaredNorm();
-      if (d2 < c.W.R2) f(q, d2);
+      if (d2 < c.W.R2) f(q);
     });
   };
-  auto hidden = [&](uint32_t q, double) { return c.cloth->occluded(x, c.cl.sorted[q], candidates); };
-  return contact_steps(c, c.cloth->distance(x, candidates) <= c.delta, sums, each, hidden, st);
+  auto hidden = [&](uint32_t q) { return c.cloth->occluded(x, c.cl.sorted[q], candidates); };
+  return contact_steps(c, x, c.cloth->distance(x, candidates) <= c.delta, sums, each, hidden, st);
 }
 
 // phi at node x from its final sums; false when nothing is left (the node stays outside).
@@ -203,36 +208,22 @@ std::vector<char> cloth_cells(const CellList& cl, const ClothVisibility& cloth, 
   return near;
 }
 
-// The particles within R of each node of a block, with their squared distances, each node's in the order
-// they were added (a chain through `next` per node).
+// The particles within R of each node of a block, each node's in the order they were added (increasing
+// cell-list index), one list per node. A list per node rather than one chain through all of them: the
+// contact loop reads a node's list in sequence instead of chasing links through megabytes of entries, and
+// the lists keep their room from block to block (a chain's one array grew, and was copied, to several MB
+// per thread). The squared distances are not kept: the contact loop computes them again, bit for bit the
+// same expression, for the few particles the cloth hides.
 class Contributions {
  public:
   void clear() {
-    all_.clear();
-    head_.fill(kEnd);
-    tail_.fill(kEnd);
+    for (std::size_t n = 0; n < BlockField::kNodes; ++n) lists_[n].clear();
   }
-  void add(int n, uint32_t q, double d2) {
-    const uint32_t at = uint32_t(all_.size());
-    all_.push_back({q, kEnd, d2});
-    uint32_t& tail = tail_[std::size_t(n)];
-    (tail == kEnd ? head_[std::size_t(n)] : all_[tail].next) = at;
-    tail = at;
-  }
-  // Calls f(q, d2) for node n's particles, in order.
-  template <class F>
-  void each(int n, F&& f) const {
-    for (uint32_t k = head_[std::size_t(n)]; k != kEnd; k = all_[k].next) f(all_[k].q, all_[k].d2);
-  }
+  void add(int n, uint32_t q) { lists_[std::size_t(n)].push_back(q); }
+  std::span<const uint32_t> of(int n) const { return lists_[std::size_t(n)]; }
 
  private:
-  static constexpr uint32_t kEnd = std::numeric_limits<uint32_t>::max();
-  struct Entry {
-    uint32_t q, next;
-    double d2;
-  };
-  std::vector<Entry> all_;
-  std::array<uint32_t, BlockField::kNodes> head_, tail_;
+  std::array<std::vector<uint32_t>, BlockField::kNodes> lists_;
 };
 
 // Per-thread scratch of the sparse path.
@@ -286,7 +277,7 @@ void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std:
               if (d2 >= c.W.R2) continue;
               const int n = BlockField::local(i - lo[0], j - lo[1], k - lo[2]);
               sums[std::size_t(n)].add(c.volume[q] * c.W(d2), xq);
-              if (keep) record.add(n, q, d2);
+              if (keep) record.add(n, q);
             }
           }
       }
@@ -297,12 +288,14 @@ void splat_block(const FieldContext& c, const BlockField& f, std::size_t s, std:
 // those the splat recorded, the walks start from b.hint.
 bool block_contact_steps(const FieldContext& c, int n, NodeSums& sums, BlockScratch& b, FieldStats& st) {
   ClothVisibility::NodeView& v = b.view;
-  auto each = [&](auto&& f) { b.contributions.each(n, f); };
-  auto hidden = [&](uint32_t q, double) { return c.cloth->occluded(v, c.cl.sorted[q], b.hint[q]); };
+  auto each = [&](auto&& f) {
+    for (uint32_t q : b.contributions.of(n)) f(q);
+  };
+  auto hidden = [&](uint32_t q) { return c.cloth->occluded(v, c.cl.sorted[q], b.hint[q]); };
   // The slab only where it serves: not for a node within δ.
   const bool near = c.cloth->within(v, c.delta);
   if (!near) c.cloth->slab(v);
-  return contact_steps(c, near, sums, each, hidden, st);
+  return contact_steps(c, v.node, near, sums, each, hidden, st);
 }
 
 // The block's cloth candidates (b.block_candidates): the triangles whose boxes meet the block's nodes' box
@@ -335,7 +328,7 @@ void block_rows(const FieldContext& c, const BlockField& f, std::size_t s, Block
       const int r = j - lo[1] + BlockField::kBlock * (k - lo[2]);
       const Vec3 x0 = g.position(lo[0], j, k), x1 = g.position(hi[0] - 1, j, k);
       c.cloth->row_view(x0[0], x1[0], x0[1], x0[2], c.W.R, b.slice_candidates, b.rows[std::size_t(r)]);
-      if (!b.rows[std::size_t(r)].triangles.empty()) b.cloth_rows |= uint64_t(1) << r;
+      if (!b.rows[std::size_t(r)].empty()) b.cloth_rows |= uint64_t(1) << r;
     }
   }
 }

@@ -4,13 +4,6 @@
 
 namespace drench {
 
-double closest_parameter_on_segment(const Vec3& p, const Vec3& a, const Vec3& b) {
-  const Vec3 ab = b - a;
-  const double len2 = ab.squaredNorm();
-  if (!(len2 > 0.0)) return 0.0;
-  return std::clamp((p - a).dot(ab) / len2, 0.0, 1.0);
-}
-
 namespace {
 
 ClosestPoint make(const Vec3& p, const Vec3& bary, const Vec3& x0, const Vec3& x1, const Vec3& x2,

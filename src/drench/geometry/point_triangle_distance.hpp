@@ -20,6 +20,12 @@ struct ClosestPoint {
 ClosestPoint closest_point_on_triangle(const Vec3& p, const Vec3& x0, const Vec3& x1, const Vec3& x2);
 
 // Closest point on segment (a, b) to p; returns the parameter s in [0, 1] (a + s (b - a)).
-double closest_parameter_on_segment(const Vec3& p, const Vec3& a, const Vec3& b);
+// Inline: the CCD's distance bound calls it in its innermost loop.
+inline double closest_parameter_on_segment(const Vec3& p, const Vec3& a, const Vec3& b) {
+  const Vec3 ab = b - a;
+  const double len2 = ab.squaredNorm();
+  if (!(len2 > 0.0)) return 0.0;
+  return std::clamp((p - a).dot(ab) / len2, 0.0, 1.0);
+}
 
 }  // namespace drench

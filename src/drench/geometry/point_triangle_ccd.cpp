@@ -109,7 +109,11 @@ struct RelativeMotion {
     tri.add(C0);
     tri.add(C1);
     tri.inflate(eta + 8 * u * scale);
-    return !tri.overlaps(swept_box(P0, P1));
+    // Aabb::overlaps's comparisons, combined without a branch per axis: the coupler asks about many pairs,
+    // most of them apart on one axis or another, which a branch per axis mispredicts.
+    const Aabb p = swept_box(P0, P1);
+    return !((tri.lo[0] <= p.hi[0]) & (tri.lo[1] <= p.hi[1]) & (tri.lo[2] <= p.hi[2]) & (p.lo[0] <= tri.hi[0]) &
+             (p.lo[1] <= tri.hi[1]) & (p.lo[2] <= tri.hi[2]));
   }
 };
 

@@ -1,4 +1,6 @@
 #pragma once
+#include <algorithm>
+
 #include "drench/geometry/vec.hpp"
 
 namespace drench {

@@ -176,6 +176,31 @@ void Solver::add_jet(const Jet& jet) {
   jets_.push_back(j);
 }
 
+// Each face the particle was inside of before the step (its other coordinates within the box then): the
+// particle may not end deeper than spacing / 2 from the face, or than it was, whichever is deeper; if it
+// would, it stops there and loses its velocity into the face (inelastic, like the walls' boundary
+// particles at rest). The open top (closed_top false) holds nothing.
+void Solver::keep_off_the_walls(std::int64_t i, const Eigen::Vector3d& before) {
+  const Container& c = *container_;
+  const double inset = 0.25 * params_.spacing;
+  Eigen::Vector3d& x = x_[i];
+  Eigen::Vector3d& v = v_[i];
+  if (!((before.array() >= c.min.array()).all() && (before.array() <= c.max.array()).all())) return;
+  for (int k = 0; k < 3; ++k) {
+    const double lo = std::min(c.min[k] + inset, before[k]);
+    if (x[k] < lo) {
+      x[k] = lo;
+      v[k] = std::max(v[k], 0.0);
+    }
+    if (k == 1 && !c.closed_top) continue;
+    const double hi = std::max(c.max[k] - inset, before[k]);
+    if (x[k] > hi) {
+      x[k] = hi;
+      v[k] = std::min(v[k], 0.0);
+    }
+  }
+}
+
 void Solver::set_container(const Container& box) {
   const double s = params_.spacing;
   const Eigen::Vector3d extent = box.max - box.min;
@@ -214,6 +239,7 @@ void Solver::set_container(const Container& box) {
   psi_.assign(xb_.size(), 0.0);
   akinci_pseudo_masses(kernel_, bgrid_, xb_, gamma * params_.density, psi_.data());
   walls_ = xb_.size();
+  container_ = box;
   xe0_.clear(), vb_.clear(), impulse_ext_.clear();
 }
 
@@ -576,12 +602,15 @@ StepReport Solver::step(double dt) {
   if (!xe0_.empty()) add_external_reactions(dt);
 
   // Symplectic Euler: PCISPH with its corrected pressure accelerations; DFSPH's v_ already holds v(t + dt).
+  const bool hard_walls = params_.hard_walls && container_.has_value();
   double speed2 = 0;
 #pragma omp parallel for schedule(static) reduction(max : speed2)
   for (std::int64_t i = 0; i < n; ++i) {
     if (!dfsph) v_[i] += dt * (a_other_[i] + a_pressure_[i]);
+    const Eigen::Vector3d before = x_[i];
     x_[i] += dt * v_[i];
     if (!shift_.empty()) x_[i] += shift_[i];
+    if (hard_walls) keep_off_the_walls(i, before);
     speed2 = std::max(speed2, v_[i].squaredNorm());
   }
   time_ += dt;

@@ -9,6 +9,7 @@
 #include <cstdint>
 #include <limits>
 #include <span>
+#include <optional>
 #include <vector>
 
 #include "solvers/sph/cell_grid.hpp"
@@ -65,6 +66,12 @@ struct Params {
   /// Wall pressure p_b = max(p_i + rho0 g . (x_b - x_i), 0) (Adami et al. 2012) instead of the mirror
   /// p_b = p_i: walls then carry the hydrostatic pressure gradient like the fluid they stand in for.
   bool hydrostatic_walls = true;
+  /// The container's faces are also a constraint on positions: a step never carries a particle closer to a
+  /// face than spacing / 2 (the fluid lattice's first layer; the walls' first layer is spacing / 2 outside),
+  /// nor deeper than it already was, and the particle keeps none of its velocity into that face. Without
+  /// it, a lone particle (a spray droplet, a sheet one particle thick) reaches into the wall particles, where
+  /// the density solve throws it out (README.md).
+  bool hard_walls = true;
   bool reorder = true;  ///< sort the particle arrays by cell in begin_window (cache locality); see ids()
 };
 
@@ -243,6 +250,8 @@ class Solver {
   void apply_pressure(double dt, const std::vector<Eigen::Vector3d>& base, const std::vector<double>& q,
                       bool hydrostatic);
   double largest_speed() const;
+  // Params::hard_walls for particle i after its position update from `before`.
+  void keep_off_the_walls(std::int64_t i, const Eigen::Vector3d& before);
   // The external boundary particles at time_ (x at the window's start + elapsed time * v) in xb_, and the
   // wall grid rebuilt; after build_neighbours, the impulses the step's pressure solves gave the fluid
   // against them go to impulse_ext_ (negated).
@@ -310,6 +319,7 @@ class Solver {
   // External boundary particles, xb_[walls_ + k] (after the container's walls_ particles): start positions,
   // velocities (vb_: every wall particle's, 0 for the container's; empty without external ones), impulses.
   std::size_t walls_ = 0;
+  std::optional<Container> container_;  // the last set_container's box
   double external_t0_ = 0;
   std::vector<Eigen::Vector3d> xe0_, vb_, impulse_ext_;
 };

@@ -119,10 +119,6 @@ struct RelativeMotion {
 
 }  // namespace
 
-bool point_triangle_boxes_apart(const PointTriangleMotion& m, double eta) {
-  return RelativeMotion(m).boxes_apart(eta);
-}
-
 CcdHit point_triangle_ccd(const PointTriangleMotion& m, double eta, int max_depth, int max_intervals) {
   const RelativeMotion rel(m);
   if (rel.boxes_apart(eta)) return {};  // quick rejection

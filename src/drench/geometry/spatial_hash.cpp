@@ -100,17 +100,28 @@ void SpatialHash::build(std::span<const Aabb> boxes, double cell_size) {
   };
   for (size_t i = 0; i < boxes_.size(); ++i)
     if (inserted_[i]) for_each_bucket(i, [&](uint32_t b) { ++start_[b + 1]; });
-  for (uint32_t b = 0; b < table; ++b) start_[b + 1] += start_[b];
+  // Each bucket fills whole blocks: its count rounded up to kLanes, the unused lanes NaN.
+  for (uint32_t b = 0; b < table; ++b)
+    start_[b + 1] = start_[b] + (start_[b + 1] + kLanes - 1) / kLanes * kLanes;
+  Block unused;
+  std::fill(&unused.lo[0][0], &unused.lo[0][0] + 12, std::numeric_limits<float>::quiet_NaN());
+  std::fill(&unused.hi[0][0], &unused.hi[0][0] + 12, std::numeric_limits<float>::quiet_NaN());
+  blocks_.assign(start_[table] / kLanes, unused);
   entries_.resize(start_[table]);
   fill_.assign(start_.begin(), start_.end() - 1);
   if (!dense_) std::fill(last_.begin(), last_.end(), UINT32_MAX);
   for (size_t i = 0; i < boxes_.size(); ++i) {
     if (!inserted_[i]) continue;
+    const FloatBox f = to_floats(boxes_[i]);
     Entry e;
-    e.box = to_floats(boxes_[i]);
     for (int k = 0; k < 3; ++k) e.first[k] = static_cast<int32_t>(first_[i][k] - ref_[k]);
     e.id = static_cast<uint32_t>(i);
-    for_each_bucket(i, [&](uint32_t b) { entries_[fill_[b]++] = e; });
+    for_each_bucket(i, [&](uint32_t b) {
+      const uint32_t s = fill_[b]++;
+      Block& block = blocks_[s / kLanes];
+      for (int k = 0; k < 3; ++k) block.lo[k][s % kLanes] = f.lo[k], block.hi[k][s % kLanes] = f.hi[k];
+      entries_[s] = e;
+    });
   }
 }
 

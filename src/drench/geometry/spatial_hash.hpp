@@ -1,11 +1,16 @@
 #pragma once
 #include <algorithm>
+#include <bit>
 #include <cmath>
 #include <cstdint>
 #include <span>
 #include <vector>
 
 #include "drench/geometry/vec.hpp"
+
+#ifdef __SSE2__
+#include <emmintrin.h>
+#endif
 
 namespace drench {
 
@@ -14,10 +19,11 @@ namespace drench {
 // sort, so a build is two linear passes and a query touches only the cells its box covers. Each box id
 // is reported at most once per query.
 //
-// A bucket holds copies of its boxes, not only their ids: each entry carries the box in floats and its
-// first cell, so a query reads its buckets front to back and consults the exact box only for the entries
-// whose float box meets its own (a superset of the exact answer, rarely larger). When the boxes lie
-// together the buckets are the cells of a dense grid over them, without collisions.
+// A bucket holds copies of its boxes, not only their ids: its entries' boxes in floats, four at a time lane
+// by lane, so that a query tests four entries with a few vector instructions and looks further (their first
+// cells, the exact box) only for those whose float box meets its own (a superset of the exact answer, rarely
+// larger). When the boxes lie together the buckets are the cells of a dense grid over them, without
+// collisions.
 class SpatialHash {
  public:
   // boxes: #B list of boxes (ids are their positions); cell_size > 0.
@@ -34,17 +40,20 @@ class SpatialHash {
   using Cell = Eigen::Matrix<int64_t, 3, 1>;
   struct FloatBox {
     float lo[3], hi[3];
-    bool overlaps(const FloatBox& o) const {  // without a branch per axis: most entries fail somewhere
-      return (lo[0] <= o.hi[0]) & (o.lo[0] <= hi[0]) & (lo[1] <= o.hi[1]) & (o.lo[1] <= hi[1]) &
-             (lo[2] <= o.hi[2]) & (o.lo[2] <= hi[2]);
-    }
+  };
+  // Four entries' float boxes, lane k of each row the entry k's; an unused lane holds NaN, which meets
+  // nothing. A bucket's entries fill whole blocks.
+  struct alignas(16) Block {
+    float lo[3][4], hi[3][4];
   };
   struct Entry {
-    FloatBox box;      // the box in floats
     int32_t first[3];  // its first cell, relative to ref_
     uint32_t id;
   };
+  static constexpr uint32_t kLanes = 4;
   static FloatBox to_floats(const Aabb& box);
+  // Bit k set when lane k's box meets q, without a branch: most entries fail on some axis.
+  static uint32_t overlap_mask(const Block& block, const FloatBox& q);
   // floor(x / cell) without a call into libm (what std::floor costs on baseline x86-64).
   static int64_t floor_to_int(double u) {
     const auto t = static_cast<int64_t>(u);
@@ -73,7 +82,8 @@ class SpatialHash {
   Cell base_ = Cell::Zero();                       // the least first cell of the boxes in the buckets
   Cell top_ = Cell::Zero(), dims_ = Cell::Ones();  // the greatest last cell; the cells from base_ to top_
   bool dense_ = false;                             // buckets are the cells base_ .. top_ (else hashed cells)
-  std::vector<uint32_t> start_;                    // bucket b holds entries_[start_[b] .. start_[b+1])
+  std::vector<uint32_t> start_;  // bucket b holds entries_[start_[b] .. start_[b+1]), a multiple of kLanes
+  std::vector<Block> blocks_;    // entry s's float box: lane s % kLanes of blocks_[s / kLanes]
   std::vector<Entry> entries_;
   std::vector<Aabb> boxes_;
   std::vector<uint32_t> oversized_;      // ids of boxes spanning too many cells to insert
@@ -81,6 +91,26 @@ class SpatialHash {
   std::vector<Cell> first_, last_cell_;  // scratch of build, kept for reuse
   std::vector<uint32_t> last_, fill_;
 };
+
+inline uint32_t SpatialHash::overlap_mask(const Block& block, const FloatBox& q) {
+#ifdef __SSE2__
+  __m128 in = _mm_castsi128_ps(_mm_set1_epi32(-1));
+  for (int k = 0; k < 3; ++k) {
+    const __m128 lo = _mm_load_ps(block.lo[k]), hi = _mm_load_ps(block.hi[k]);
+    in = _mm_and_ps(
+        in, _mm_and_ps(_mm_cmple_ps(lo, _mm_set1_ps(q.hi[k])), _mm_cmple_ps(_mm_set1_ps(q.lo[k]), hi)));
+  }
+  return static_cast<uint32_t>(_mm_movemask_ps(in));
+#else
+  uint32_t mask = 0;
+  for (uint32_t j = 0; j < kLanes; ++j)
+    mask |= static_cast<uint32_t>((block.lo[0][j] <= q.hi[0]) & (q.lo[0] <= block.hi[0][j]) &
+                                  (block.lo[1][j] <= q.hi[1]) & (q.lo[1] <= block.hi[1][j]) &
+                                  (block.lo[2][j] <= q.hi[2]) & (q.lo[2] <= block.hi[2][j]))
+            << j;
+  return mask;
+#endif
+}
 
 template <class F>
 void SpatialHash::query(const Aabb& box, F&& f) const {
@@ -104,17 +134,16 @@ void SpatialHash::query(const Aabb& box, F&& f) const {
     for (int64_t y = from[1]; y <= to[1]; ++y)
       for (int64_t x = from[0]; x <= to[0]; ++x) {
         const uint32_t b = bucket(x, y, z);
-        const Entry* e = entries_.data() + start_[b];
-        const Entry* const end = entries_.data() + start_[b + 1];
-        for (; e != end; ++e) {
-          if (!e->box.overlaps(q)) continue;
-          // Report the pair only in the first cell the two boxes share, so that it is reported once.
-          if (std::max<int64_t>(e->first[0], rel[0]) != x - ref_[0] ||
-              std::max<int64_t>(e->first[1], rel[1]) != y - ref_[1] ||
-              std::max<int64_t>(e->first[2], rel[2]) != z - ref_[2])
-            continue;
-          if (boxes_[e->id].overlaps(box)) f(e->id);
-        }
+        for (uint32_t s = start_[b]; s != start_[b + 1]; s += kLanes)
+          for (uint32_t m = overlap_mask(blocks_[s / kLanes], q); m != 0; m &= m - 1) {
+            const Entry& e = entries_[s + std::countr_zero(m)];
+            // Report the pair only in the first cell the two boxes share, so that it is reported once.
+            if (std::max<int64_t>(e.first[0], rel[0]) != x - ref_[0] ||
+                std::max<int64_t>(e.first[1], rel[1]) != y - ref_[1] ||
+                std::max<int64_t>(e.first[2], rel[2]) != z - ref_[2])
+              continue;
+            if (boxes_[e.id].overlaps(box)) f(e.id);
+          }
       }
 }
 

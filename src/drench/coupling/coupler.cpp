@@ -258,7 +258,7 @@ void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle
   double extent = 0;
   for (const Aabb& b : tri_boxes_) all.add(b.lo), all.add(b.hi), extent += (b.hi - b.lo).maxCoeff();
-  tri_hash_.build(tri_boxes_, std::max(extent / tri_boxes_.size(), 1e-12));
+  tri_hash_.build(tri_boxes_, std::max(1.5 * extent / tri_boxes_.size(), 1e-12));
   const size_t n = particles_.size();
   const int chunks = parallel::chunks_for(n, 1024);
   chunk_pairs_.resize(chunks);

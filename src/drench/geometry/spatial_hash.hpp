@@ -127,6 +127,7 @@ void SpatialHash::query(const Aabb& box, F&& f) const {
   }
   const FloatBox q = to_floats(box);
   const Cell rel = lo - ref_;  // the query's first cell, in the entries' frame
+  const bool one_cell = lo == hi;
   // A dense grid holds nothing outside base_ .. top_: only the cells inside are visited. The first shared
   // cell below is unchanged by the clamp (no entry's first cell lies below base_).
   const Cell from = dense_ ? lo.cwiseMax(base_) : lo, to = dense_ ? hi.cwiseMin(top_) : hi;
@@ -137,10 +138,12 @@ void SpatialHash::query(const Aabb& box, F&& f) const {
         for (uint32_t s = start_[b]; s != start_[b + 1]; s += kLanes)
           for (uint32_t m = overlap_mask(blocks_[s / kLanes], q); m != 0; m &= m - 1) {
             const Entry& e = entries_[s + std::countr_zero(m)];
-            // Report the pair only in the first cell the two boxes share, so that it is reported once.
-            if (std::max<int64_t>(e.first[0], rel[0]) != x - ref_[0] ||
-                std::max<int64_t>(e.first[1], rel[1]) != y - ref_[1] ||
-                std::max<int64_t>(e.first[2], rel[2]) != z - ref_[2])
+            // Report the pair only in the first cell the two boxes share, so that it is reported once. A
+            // query within one cell needs no such test: a box is in a bucket once, and a box that overlaps
+            // the query covers the query's cell, which is then the first one they share.
+            if (!one_cell && (std::max<int64_t>(e.first[0], rel[0]) != x - ref_[0] ||
+                              std::max<int64_t>(e.first[1], rel[1]) != y - ref_[1] ||
+                              std::max<int64_t>(e.first[2], rel[2]) != z - ref_[2]))
               continue;
             if (boxes_[e.id].overlaps(box)) f(e.id);
           }

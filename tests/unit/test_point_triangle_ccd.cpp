@@ -8,6 +8,7 @@
 #include <filesystem>
 #include <fstream>
 #include <iostream>
+#include <limits>
 #include <numbers>
 #include <random>
 #include <stdexcept>
@@ -344,6 +345,60 @@ TEST(PointTriangleCcdProperty, random_crossings_of_the_interior_all_hit_no_later
   }
   EXPECT_EQ(missed, 0);
   EXPECT_EQ(late, 0);
+}
+
+// point_triangle_boxes_apart against the test point_triangle_ccd makes first, written out as it is there
+// (boxes of the motion relative to a, inflated by eta + 8 u times the largest relative coordinate).
+bool boxes_apart_reference(const PointTriangleMotion& m, double eta) {
+  const Vec3 P0 = m.p0 - m.a0, B0 = m.b0 - m.a0, C0 = m.c0 - m.a0;
+  const Vec3 P1 = m.p1 - m.a1, B1 = m.b1 - m.a1, C1 = m.c1 - m.a1;
+  const double scale =
+      std::max({P0.lpNorm<Eigen::Infinity>(), P1.lpNorm<Eigen::Infinity>(), B0.lpNorm<Eigen::Infinity>(),
+                B1.lpNorm<Eigen::Infinity>(), C0.lpNorm<Eigen::Infinity>(), C1.lpNorm<Eigen::Infinity>()});
+  Aabb tri;
+  for (const Vec3& v : {Vec3(Vec3::Zero()), B0, B1, C0, C1}) tri.add(v);
+  tri.inflate(eta + 8 * kUnitRoundoff * scale);
+  return !tri.overlaps(swept_box(P0, P1));
+}
+
+TEST(PointTriangleBoxesApart, answers_as_the_ccds_own_first_test_on_random_and_touching_motions) {
+  std::mt19937_64 rng(314159);
+  std::uniform_real_distribution<double> eta(0, 0.3);
+  std::uniform_int_distribution<int> grid(-8, 8);
+  auto on_grid = [&]() -> Vec3 {
+    return Vec3(grid(rng), grid(rng), grid(rng)) / 8;
+  };  // exact ties are common
+  int apart = 0, overlap = 0;
+  for (int k = 0; k < 20000; ++k) {
+    PointTriangleMotion m;
+    Vec3* v[8] = {&m.p0, &m.a0, &m.b0, &m.c0, &m.p1, &m.a1, &m.b1, &m.c1};
+    for (Vec3* x : v) *x = k % 2 ? on_grid() : Vec3(random_vec(rng, -1, 1) + Vec3::Constant(k % 3 ? 0 : 1e6));
+    const double e = k % 4 == 1 ? 0.0 : eta(rng);
+    const bool want = boxes_apart_reference(m, e);
+    ASSERT_EQ(point_triangle_boxes_apart(m, e), want) << "case " << k;
+    (want ? apart : overlap)++;
+    if (want) {
+      EXPECT_FALSE(point_triangle_ccd(m, e).hit) << "case " << k;
+    }
+  }
+  EXPECT_GT(apart, 2000);
+  EXPECT_GT(overlap, 2000);
+}
+
+TEST(PointTriangleBoxesApart, a_nan_or_infinite_coordinate_never_gives_apart_where_the_ccd_test_does_not) {
+  const double nan = std::numeric_limits<double>::quiet_NaN(), inf = std::numeric_limits<double>::infinity();
+  const PointTriangleMotion far = static_triangle(Vec3(5, 5, 5), Vec3(5, 5, 6), kA, kB, kC);
+  ASSERT_TRUE(point_triangle_boxes_apart(far, 0.1));
+  for (double bad : {nan, inf, -inf})
+    for (int which = 0; which < 8; ++which)
+      for (int k = 0; k < 3; ++k) {
+        PointTriangleMotion m = far;
+        Vec3* v[8] = {&m.p0, &m.a0, &m.b0, &m.c0, &m.p1, &m.a1, &m.b1, &m.c1};
+        (*v[which])[k] = bad;
+        if (point_triangle_boxes_apart(m, 0.1)) {
+          EXPECT_TRUE(boxes_apart_reference(m, 0.1)) << which << " " << k;
+        }
+      }
 }
 
 TEST(PointTriangleCcdProperty, random_trajectories_parallel_to_the_plane_at_height_d_never_hit) {

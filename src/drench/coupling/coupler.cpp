@@ -381,15 +381,21 @@ double Coupler::reach_within_window(const Pair& pr, double dt) const {
 bool Coupler::ccd_hit(const Pair& pr, double dt, double& t) const {
   const Tri& tr = tris_[pr.tri];
   const int p = pr.particle;
-  PointTriangleMotion m;
-  m.p0 = x0_[p], m.a0 = x0_[tr[0]], m.b0 = x0_[tr[1]], m.c0 = x0_[tr[2]];
-  m.p1 = x0_[p] + dt * v_[p];
-  m.a1 = x0_[tr[0]] + dt * v_[tr[0]];
-  m.b1 = x0_[tr[1]] + dt * v_[tr[1]];
-  m.c1 = x0_[tr[2]] + dt * v_[tr[2]];
+  auto motion = [&]() __attribute__((always_inline)) {
+    PointTriangleMotion m;
+    m.p0 = x0_[p], m.a0 = x0_[tr[0]], m.b0 = x0_[tr[1]], m.c0 = x0_[tr[2]];
+    m.p1 = x0_[p] + dt * v_[p];
+    m.a1 = x0_[tr[0]] + dt * v_[tr[0]];
+    m.b1 = x0_[tr[1]] + dt * v_[tr[1]];
+    m.c1 = x0_[tr[2]] + dt * v_[tr[2]];
+    return m;
+  };
   // Provably apart: the CCD's own first test with the largest tolerance it can be given, so skipping the
-  // pair here gives exactly the answer the CCD would.
-  if (point_triangle_boxes_apart(m, eta())) return false;
+  // pair here gives exactly the answer the CCD would. Most pairs end here: the motion the test reads stays
+  // in registers (inlined, or GCC calls the builder twice) and the one the rest reads is built again, with
+  // the same values (436 against 396 M instructions over bench-coupling's 60 windows).
+  if (point_triangle_boxes_apart(motion(), eta())) return false;
+  const PointTriangleMotion m = motion();
   // A pair that starts closer than eta would count as a hit whatever it does; for it the tolerance
   // shrinks to half its start distance, so the CCD reports approach, not the state it started in. The
   // distance to the triangle's plane, less rounding, is a cheaper lower bound: when it is 2 eta or more,

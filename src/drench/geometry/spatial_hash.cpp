@@ -19,32 +19,44 @@ SpatialHash::FloatBox SpatialHash::to_floats(const Aabb& box) {
 // Each box's first and last cells; boxes that span too many cells, or whose cells lie too far from the
 // others for 32 bits, go to the oversized list. The entries' cells are kept relative to the least first
 // cell, or, when some box lies too far from it for 32 bits, to the median first cell, so that one box far
-// away on any side cannot push the others out. Returns the number of (box, cell) entries to store.
+// away on any side cannot push the others out (then a second pass decides again which boxes fit). Returns
+// the number of (box, cell) entries to store.
 size_t SpatialHash::place_boxes() {
   constexpr int64_t far = std::numeric_limits<int32_t>::max();
   first_.resize(boxes_.size()), last_cell_.resize(boxes_.size());
   ref_ = Cell::Constant(std::numeric_limits<int64_t>::max());
   Cell reach = Cell::Constant(std::numeric_limits<int64_t>::min());
+  size_t total = 0;
   for (size_t i = 0; i < boxes_.size(); ++i) {
     if (boxes_[i].empty()) continue;
     first_[i] = cell_of(boxes_[i].lo), last_cell_[i] = cell_of(boxes_[i].hi);
-    inserted_[i] = (last_cell_[i] - first_[i] + Cell::Ones()).prod() <= kMaxCellsPerBox;
-    if (inserted_[i]) ref_ = ref_.cwiseMin(first_[i]), reach = reach.cwiseMax(last_cell_[i]);
-  }
-  if (((reach - ref_).array() > far).any()) ref_ = median_first_cell();
-  base_ = Cell::Constant(std::numeric_limits<int64_t>::max());
-  top_ = Cell::Constant(std::numeric_limits<int64_t>::min());
-  size_t total = 0;
-  for (size_t i = 0; i < boxes_.size(); ++i) {
-    if (inserted_[i] &&
-        (((first_[i] - ref_).array() < -far).any() || ((last_cell_[i] - ref_).array() > far).any()))
-      inserted_[i] = 0;
+    const int64_t cells = (last_cell_[i] - first_[i] + Cell::Ones()).prod();
+    inserted_[i] = cells <= kMaxCellsPerBox;
     if (!inserted_[i]) {
-      if (!boxes_[i].empty()) oversized_.push_back(static_cast<uint32_t>(i));
+      oversized_.push_back(static_cast<uint32_t>(i));
       continue;
     }
-    base_ = base_.cwiseMin(first_[i]), top_ = top_.cwiseMax(last_cell_[i]);
-    total += static_cast<size_t>((last_cell_[i] - first_[i] + Cell::Ones()).prod());
+    ref_ = ref_.cwiseMin(first_[i]), reach = reach.cwiseMax(last_cell_[i]);
+    total += static_cast<size_t>(cells);
+  }
+  base_ = ref_, top_ = reach;  // every inserted box lies within 32 bits of ref_
+  if (((reach - ref_).array() > far).any()) {
+    ref_ = median_first_cell();
+    oversized_.clear();
+    total = 0;
+    base_ = Cell::Constant(std::numeric_limits<int64_t>::max());
+    top_ = Cell::Constant(std::numeric_limits<int64_t>::min());
+    for (size_t i = 0; i < boxes_.size(); ++i) {
+      if (inserted_[i] &&
+          (((first_[i] - ref_).array() < -far).any() || ((last_cell_[i] - ref_).array() > far).any()))
+        inserted_[i] = 0;
+      if (!inserted_[i]) {
+        if (!boxes_[i].empty()) oversized_.push_back(static_cast<uint32_t>(i));
+        continue;
+      }
+      base_ = base_.cwiseMin(first_[i]), top_ = top_.cwiseMax(last_cell_[i]);
+      total += static_cast<size_t>((last_cell_[i] - first_[i] + Cell::Ones()).prod());
+    }
   }
   if (total == 0) base_ = top_ = Cell::Zero();
   return total;

@@ -487,15 +487,23 @@ bool Coupler::moved_in_epoch(const Pair& pr) const {
          moved_in_[t[2]] == epoch_;
 }
 
+namespace {
+
+// Whether precompute_hits tests n pairs ahead. On one thread the serial loop tests each pair when it gets
+// there: testing ahead would only add the re-tests of pairs that earlier hits made stale.
+bool tests_ahead(size_t n) {
+  return parallel::chunks_for(n, 256) >= 2;
+}
+
+}  // namespace
+
 // CCD of the pairs `which` (indices into pairs_) with the current velocities, concurrently, into hit_ and
 // hit_t_; then a new epoch begins, so that moved_in_epoch() tells which of them an impulse has made stale.
 void Coupler::precompute_hits(const std::vector<size_t>& which, double dt) {
   hit_.assign(pairs_.size(), kUntested);
   hit_t_.resize(pairs_.size());
   ++epoch_;
-  // On one thread the serial loop tests each pair when it gets there: testing ahead would only add the
-  // re-tests of pairs that earlier hits made stale.
-  if (parallel::chunks_for(which.size(), 256) < 2) return;
+  if (!tests_ahead(which.size())) return;
   parallel::for_each_index(
       which.size(),
       [&](size_t i) {
@@ -511,9 +519,10 @@ bool Coupler::ccd_pass(double dt, CouplingStats& stats) {
   const int tested_since = pass_;
   ++pass_;
   refresh_pairs(dt, stats);
-  std::vector<size_t> candidates;
-  for (size_t k = 0; k < pairs_.size(); ++k)
-    if (changed_since(pairs_[k], tested_since)) candidates.push_back(k);
+  std::vector<size_t> candidates;  // listed only where they may be tested ahead (never more than all pairs)
+  if (tests_ahead(pairs_.size()))
+    for (size_t k = 0; k < pairs_.size(); ++k)
+      if (changed_since(pairs_[k], tested_since)) candidates.push_back(k);
   precompute_hits(candidates, dt);
   // Applied in pair order, as one serial loop would: a hit changes velocities, which may make later pairs
   // candidates or change their answer; those are tested again here.

@@ -249,10 +249,11 @@ void Coupler::broad_phase(double dt) {
 }
 
 // Each particle's triangles, by ascending index, particles in order. The triangles' boxes are hashed afresh
-// (they all move; a dense grid of cells about a triangle's box wide, boxes stored in floats in their
-// buckets) and each particle that may meet the mesh queries its reserved box, which covers a cell or two;
-// its few triangles are then sorted. Chunks of particles run concurrently and are joined in chunk order: the
-// pairs are those of one serial loop. (Hashing the particles and letting each triangle query them took
+// (they all move; a dense grid of cells 1.5 times a triangle's mean box wide, which cost fewer instructions
+// than 0.75 or 1 times and as few as 2 times, boxes stored in floats in their buckets) and each particle
+// that may meet the mesh queries its reserved box, which covers a cell or two; its few triangles are then
+// sorted. Chunks of particles run concurrently and are joined in chunk order: the pairs are those of one
+// serial loop. (Hashing the particles and letting each triangle query them took
 // 1.3-1.5 times as long with this hash at the paper's setting of bench-coupling.)
 void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle

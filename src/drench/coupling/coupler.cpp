@@ -251,9 +251,10 @@ void Coupler::broad_phase(double dt) {
 // Each particle's triangles, by ascending index, particles in order. The triangles' boxes are hashed afresh
 // (they all move; a dense grid of cells about a triangle's box wide, boxes stored in floats in their
 // buckets; coupling/README.md says why not 1.5 times as wide) and each particle that may meet the mesh
-// queries its reserved box, which covers a cell or two; its few triangles are then sorted. Chunks of particles run concurrently and are joined in chunk order: the pairs are those of one
-// serial loop. (Hashing the particles and letting each triangle query them took
-// 1.3-1.5 times as long with this hash at the paper's setting of bench-coupling.)
+// queries its reserved box, which covers a cell or two; its few triangles are then sorted. Chunks of
+// particles run concurrently and are joined in chunk order: the pairs are those of one serial loop.
+// (Hashing the particles and letting each triangle query them took 1.3-1.5 times as long with this hash at
+// the paper's setting of bench-coupling.)
 void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle
   double extent = 0;
@@ -392,8 +393,8 @@ bool Coupler::ccd_hit(const Pair& pr, double dt, double& t) const {
   };
   // Provably apart: the CCD's own first test with the largest tolerance it can be given, so skipping the
   // pair here gives exactly the answer the CCD would. Most pairs end here: the motion the test reads stays
-  // in registers (inlined, or GCC calls the builder twice) and the one the rest reads is built again, with
-  // the same values (436 against 396 M instructions over bench-coupling's 60 windows).
+  // in registers and the one the rest reads is built again, with the same values (396 against 436 M
+  // instructions over bench-coupling's 60 windows; always_inline, or GCC calls the builder out of line).
   if (point_triangle_boxes_apart(motion(), eta())) return false;
   const PointTriangleMotion m = motion();
   // A pair that starts closer than eta would count as a hit whatever it does; for it the tolerance

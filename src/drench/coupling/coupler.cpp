@@ -250,10 +250,11 @@ void Coupler::broad_phase(double dt) {
 
 // Each particle's triangles, by ascending index, particles in order. The triangles' boxes are hashed afresh
 // (they all move; a dense grid of cells about a triangle's box wide, boxes stored in floats in their
-// buckets) and each particle that may meet the mesh queries its reserved box, which covers a cell or two;
-// its few triangles are then sorted. Chunks of particles run concurrently and are joined in chunk order: the
-// pairs are those of one serial loop. (Hashing the particles and letting each triangle query them took
-// 1.3-1.5 times as long with this hash at the paper's setting of bench-coupling.)
+// buckets; coupling/README.md says why not 1.5 times as wide) and each particle that may meet the mesh
+// queries its reserved box, which covers a cell or two; its few triangles are then sorted. Chunks of
+// particles run concurrently and are joined in chunk order: the pairs are those of one serial loop.
+// (Hashing the particles and letting each triangle query them took 1.3-1.5 times as long with this hash at
+// the paper's setting of bench-coupling.)
 void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle
   double extent = 0;
@@ -381,15 +382,21 @@ double Coupler::reach_within_window(const Pair& pr, double dt) const {
 bool Coupler::ccd_hit(const Pair& pr, double dt, double& t) const {
   const Tri& tr = tris_[pr.tri];
   const int p = pr.particle;
-  PointTriangleMotion m;
-  m.p0 = x0_[p], m.a0 = x0_[tr[0]], m.b0 = x0_[tr[1]], m.c0 = x0_[tr[2]];
-  m.p1 = x0_[p] + dt * v_[p];
-  m.a1 = x0_[tr[0]] + dt * v_[tr[0]];
-  m.b1 = x0_[tr[1]] + dt * v_[tr[1]];
-  m.c1 = x0_[tr[2]] + dt * v_[tr[2]];
+  auto motion = [&]() __attribute__((always_inline)) {
+    PointTriangleMotion m;
+    m.p0 = x0_[p], m.a0 = x0_[tr[0]], m.b0 = x0_[tr[1]], m.c0 = x0_[tr[2]];
+    m.p1 = x0_[p] + dt * v_[p];
+    m.a1 = x0_[tr[0]] + dt * v_[tr[0]];
+    m.b1 = x0_[tr[1]] + dt * v_[tr[1]];
+    m.c1 = x0_[tr[2]] + dt * v_[tr[2]];
+    return m;
+  };
   // Provably apart: the CCD's own first test with the largest tolerance it can be given, so skipping the
-  // pair here gives exactly the answer the CCD would.
-  if (point_triangle_boxes_apart(m, eta())) return false;
+  // pair here gives exactly the answer the CCD would. Most pairs end here: the motion the test reads stays
+  // in registers and the one the rest reads is built again, with the same values (396 against 436 M
+  // instructions over bench-coupling's 60 windows; always_inline, or GCC calls the builder out of line).
+  if (point_triangle_boxes_apart(motion(), eta())) return false;
+  const PointTriangleMotion m = motion();
   // A pair that starts closer than eta would count as a hit whatever it does; for it the tolerance
   // shrinks to half its start distance, so the CCD reports approach, not the state it started in. The
   // distance to the triangle's plane, less rounding, is a cheaper lower bound: when it is 2 eta or more,
@@ -481,15 +488,23 @@ bool Coupler::moved_in_epoch(const Pair& pr) const {
          moved_in_[t[2]] == epoch_;
 }
 
+namespace {
+
+// Whether precompute_hits tests n pairs ahead. On one thread the serial loop tests each pair when it gets
+// there: testing ahead would only add the re-tests of pairs that earlier hits made stale.
+bool tests_ahead(size_t n) {
+  return parallel::chunks_for(n, 256) >= 2;
+}
+
+}  // namespace
+
 // CCD of the pairs `which` (indices into pairs_) with the current velocities, concurrently, into hit_ and
 // hit_t_; then a new epoch begins, so that moved_in_epoch() tells which of them an impulse has made stale.
 void Coupler::precompute_hits(const std::vector<size_t>& which, double dt) {
   hit_.assign(pairs_.size(), kUntested);
   hit_t_.resize(pairs_.size());
   ++epoch_;
-  // On one thread the serial loop tests each pair when it gets there: testing ahead would only add the
-  // re-tests of pairs that earlier hits made stale.
-  if (parallel::chunks_for(which.size(), 256) < 2) return;
+  if (!tests_ahead(which.size())) return;
   parallel::for_each_index(
       which.size(),
       [&](size_t i) {
@@ -505,9 +520,10 @@ bool Coupler::ccd_pass(double dt, CouplingStats& stats) {
   const int tested_since = pass_;
   ++pass_;
   refresh_pairs(dt, stats);
-  std::vector<size_t> candidates;
-  for (size_t k = 0; k < pairs_.size(); ++k)
-    if (changed_since(pairs_[k], tested_since)) candidates.push_back(k);
+  std::vector<size_t> candidates;  // listed only where they may be tested ahead (never more than all pairs)
+  if (tests_ahead(pairs_.size()))
+    for (size_t k = 0; k < pairs_.size(); ++k)
+      if (changed_since(pairs_[k], tested_since)) candidates.push_back(k);
   precompute_hits(candidates, dt);
   // Applied in pair order, as one serial loop would: a hit changes velocities, which may make later pairs
   // candidates or change their answer; those are tested again here.

@@ -241,7 +241,7 @@ class WindowLoop {
   }
 
   // Leaks of the window kept by keep_for_verifier, by the independent verifier.
-  long verify() { return verify_no_leaks(final_bodies_).leaks; }
+  long verify() { return verifier_.verify(final_bodies_).leaks; }
 
   size_t particles_max() const { return particles_max_; }
   const std::optional<WettingStage>& wetting() const { return wetting_; }
@@ -306,6 +306,7 @@ class WindowLoop {
   std::vector<Snapshot> snap_;
   std::vector<std::vector<tr::WireCorrection>> wire_;
   std::vector<BodyView> final_bodies_;
+  LeakVerifier verifier_;  // its buffers kept from window to window
   CouplingResult result_;
   // For debugging the coupling library: every window's input, overwritten window by window.
   const char* dump_;

@@ -102,6 +102,7 @@ int bench_coupling(const BenchCouplingOptions& o) {
   const char* path = o.legacy ? "legacy" : "new";
   RunStats stats;
   double verify_s = 0;
+  LeakVerifier verifier;  // its buffers kept from window to window, as in drench-coupler
   std::vector<Vec3> cloth_v(nodes), deviation(nodes);
 
   std::unique_ptr<FrameSeries> water_frames, cloth_frames;
@@ -153,7 +154,7 @@ int bench_coupling(const BenchCouplingOptions& o) {
     const auto t1 = Clock::now();
     const BodyView final_bodies[2] = {{px, px1, pw, {}},
                                       {cloth_x, cloth_x1, sheet.inv_mass, sheet.triangles}};
-    const long leaks = verify_no_leaks(final_bodies).leaks;
+    const long leaks = verifier.verify(final_bodies).leaks;
     verify_s += since(t1);
     stats.add(r, couple_s, leaks);
 

@@ -236,11 +236,12 @@ bool exact_point_triangle_touch(const Vec3& p0, const Vec3& a0, const Vec3& b0, 
 }
 
 LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
-  struct Item {
-    Aabb box;
-    int body, index;  // index: point for particles, triangle for meshes
-  };
-  std::vector<Item> particles, triangles;
+  return LeakVerifier().verify(bodies);
+}
+
+LeakReport LeakVerifier::verify(std::span<const BodyView> bodies) {
+  std::vector<Item>&particles = particles_, &triangles = triangles_;
+  particles.clear(), triangles.clear();
   Aabb mesh;  // a particle whose swept box misses every triangle's box touches none
   for (size_t b = 0; b < bodies.size(); ++b) {
     const BodyView& body = bodies[b];
@@ -279,30 +280,32 @@ LeakReport verify_no_leaks(std::span<const BodyView> bodies) {
     if (!(extent[axis] > 0)) return 0;  // triangles without extent along this axis: one cell across
     return static_cast<int>(std::clamp(std::floor((x - mesh.lo[axis]) / extent[axis] * n), 0.0, n - 1.0));
   };
-  struct Range {
-    int u0, u1, w0, w1;
-  };
   auto range_of = [&](const Aabb& box) {
     return Range{cell_of(box.lo[u], u, nu), cell_of(box.hi[u], u, nu), cell_of(box.lo[w], w, nw),
                  cell_of(box.hi[w], w, nw)};
   };
-  std::vector<Range> tri_range(triangles.size());
-  std::vector<uint32_t> start(static_cast<size_t>(nu) * nw + 1, 0);
+  std::vector<Range>& tri_range = tri_range_;
+  std::vector<uint32_t>&start = start_, &listed = listed_, &fill = fill_;
+  tri_range.resize(triangles.size());
+  start.assign(static_cast<size_t>(nu) * nw + 1, 0);
   for (size_t t = 0; t < triangles.size(); ++t) {
     const Range r = tri_range[t] = range_of(triangles[t].box);
     for (int i = r.u0; i <= r.u1; ++i)
       for (int j = r.w0; j <= r.w1; ++j) ++start[size_t(i) * nw + j + 1];
   }
   for (size_t c = 0; c + 1 < start.size(); ++c) start[c + 1] += start[c];
-  std::vector<uint32_t> listed(start.back()), fill(start.begin(), start.end() - 1);
+  listed.resize(start.back());
+  fill.assign(start.begin(), start.end() - 1);
   for (size_t t = 0; t < triangles.size(); ++t) {
     const Range& r = tri_range[t];
     for (int i = r.u0; i <= r.u1; ++i)
       for (int j = r.w0; j <= r.w1; ++j) listed[fill[size_t(i) * nw + j]++] = static_cast<uint32_t>(t);
   }
 
-  std::vector<char> leaked(particles.size(), 0);
-  std::vector<long> tested(particles.size(), 0), exact(particles.size(), 0);
+  std::vector<char>& leaked = leaked_;
+  std::vector<long>&tested = tested_, &exact = exact_;
+  leaked.assign(particles.size(), 0);
+  tested.assign(particles.size(), 0), exact.assign(particles.size(), 0);
   parallel::for_each_index(
       particles.size(),
       [&](size_t pi) {

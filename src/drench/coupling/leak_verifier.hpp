@@ -1,8 +1,9 @@
 #pragma once
 // The independent leak verifier: counts particles whose final motion in a window touches a triangle's
-// final motion. It shares no code with the coupler's CCD: its own broad phase (a uniform 2D grid over the mesh's two widest axes), its own
-// filters, and exact integer arithmetic (Boost.Multiprecision) for every pair the filters cannot
-// clear, so a bug in the coupler cannot hide itself.
+// final motion. It shares no code with the coupler's CCD: its own broad phase (a uniform 2D grid over the
+// mesh's two widest axes), its own filters, and exact integer arithmetic (Boost.Multiprecision) for every
+// pair the filters cannot clear, so a bug in the coupler cannot hide itself.
+#include <cstdint>
 #include <span>
 #include <vector>
 
@@ -17,7 +18,30 @@ struct LeakReport {
   std::vector<std::pair<int, int>> leaking;  // (body, point) of each leaking particle
 };
 
-// bodies: as given to Coupler::couple, but with x1 = the final positions x0 + dt v' of every point.
+// The verifier, keeping its buffers from one call to the next: a coupler daemon or a bench verifies every
+// window, and buffers allocated afresh each time were handed back to the system and faulted in again every
+// window (bench-coupling: three quarters of its 8.4 K page faults per run).
+class LeakVerifier {
+ public:
+  // bodies: as given to Coupler::couple, but with x1 = the final positions x0 + dt v' of every point.
+  LeakReport verify(std::span<const BodyView> bodies);
+
+ private:
+  struct Item {
+    Aabb box;
+    int body, index;  // index: point for particles, triangle for meshes
+  };
+  struct Range {
+    int u0, u1, w0, w1;
+  };
+  std::vector<Item> particles_, triangles_;
+  std::vector<Range> tri_range_;
+  std::vector<uint32_t> start_, listed_, fill_;
+  std::vector<char> leaked_;
+  std::vector<long> tested_, exact_;
+};
+
+// One verification with buffers of its own (LeakVerifier::verify).
 LeakReport verify_no_leaks(std::span<const BodyView> bodies);
 
 // Exact decision for one point-triangle motion: true when the point touches the closed triangle at

@@ -115,10 +115,9 @@ void SpatialHash::build(std::span<const Aabb> boxes, double cell_size) {
   // Each bucket fills whole blocks: its count rounded up to kLanes, the unused lanes NaN.
   for (uint32_t b = 0; b < table; ++b)
     start_[b + 1] = start_[b] + (start_[b + 1] + kLanes - 1) / kLanes * kLanes;
-  Block unused;
-  std::fill(&unused.lo[0][0], &unused.lo[0][0] + 12, std::numeric_limits<float>::quiet_NaN());
-  std::fill(&unused.hi[0][0], &unused.hi[0][0] + 12, std::numeric_limits<float>::quiet_NaN());
-  blocks_.assign(start_[table] / kLanes, unused);
+  // Every lane is written below, by its entry or as padding: the blocks are not initialised first (that
+  // wrote each block twice per build).
+  blocks_.resize(start_[table] / kLanes);
   entries_.resize(start_[table]);
   fill_.assign(start_.begin(), start_.end() - 1);
   if (!dense_) std::fill(last_.begin(), last_.end(), UINT32_MAX);
@@ -135,6 +134,12 @@ void SpatialHash::build(std::span<const Aabb> boxes, double cell_size) {
       entries_[s] = e;
     });
   }
+  constexpr float nan = std::numeric_limits<float>::quiet_NaN();
+  for (uint32_t b = 0; b < table; ++b)
+    for (uint32_t s = fill_[b]; s < start_[b + 1]; ++s) {
+      Block& block = blocks_[s / kLanes];
+      for (int k = 0; k < 3; ++k) block.lo[k][s % kLanes] = nan, block.hi[k][s % kLanes] = nan;
+    }
 }
 
 }  // namespace drench

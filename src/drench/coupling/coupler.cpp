@@ -249,8 +249,8 @@ void Coupler::broad_phase(double dt) {
 }
 
 // Each particle's triangles, by ascending index, particles in order. The triangles' boxes are hashed afresh
-// (they all move; a dense grid of cells about a triangle's box wide, boxes stored in floats in their
-// buckets; coupling/README.md says why not 1.5 times as wide) and each particle that may meet the mesh
+// (they all move; a dense grid of cells 1.5 times a triangle's box wide on average, boxes stored in floats
+// in their buckets; coupling/README.md) and each particle that may meet the mesh
 // queries its reserved box, which covers a cell or two; its few triangles are then sorted. Chunks of
 // particles run concurrently and are joined in chunk order: the pairs are those of one serial loop.
 // (Hashing the particles and letting each triangle query them took 1.3-1.5 times as long with this hash at
@@ -259,7 +259,7 @@ void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle
   double extent = 0;
   for (const Aabb& b : tri_boxes_) all.add(b.lo), all.add(b.hi), extent += (b.hi - b.lo).maxCoeff();
-  tri_hash_.build(tri_boxes_, std::max(extent / tri_boxes_.size(), 1e-12));
+  tri_hash_.build(tri_boxes_, std::max(1.5 * extent / tri_boxes_.size(), 1e-12));
   const size_t n = particles_.size();
   const int chunks = parallel::chunks_for(n, 1024);
   chunk_pairs_.resize(chunks);

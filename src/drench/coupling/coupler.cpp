@@ -283,9 +283,29 @@ void Coupler::collect_pairs() {
   }
 }
 
+namespace {
+
+// Distance from p to the plane of triangle (a, b, c) less a generous rounding allowance: never more than
+// point_triangle_distance_lower_bound(p, a, b, c) (to rounding far below the allowance); -inf for a
+// degenerate triangle.
+double plane_distance_lower_bound(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
+  const Vec3 ab = b - a, ac = c - a, ap = p - a;
+  const Vec3 n = ab.cross(ac);
+  const double nn = n.norm();
+  if (!(nn > 0)) return -std::numeric_limits<double>::infinity();
+  const double slack = 256 * kUnitRoundoff * ab.norm() * ac.norm() * ap.norm();
+  return (std::abs(n.dot(ap)) - slack) / (nn * (1 + 64 * kUnitRoundoff));
+}
+
+}  // namespace
+
 // Proximity at the window's start (eq. 1): the closest-feature distance below h. Pairs are examined
-// concurrently in chunks, joined in pair order; a particle outside the triangle's start box inflated by h
-// (with room for rounding) cannot be within h and costs no closest-point query.
+// concurrently in chunks, joined in pair order. Two tests spare a closest-point query where it could only
+// find h or more: a particle outside the triangle's start box inflated by h (with room for rounding), and
+// one farther than h from the triangle's plane. plane_distance_lower_bound never exceeds the true distance
+// to the plane, hence to the triangle, and the query's distance is that from the particle to a point within
+// 16 u max|x| of the triangle (weights >= 0 that sum to 1 within 3 u), so an allowance of 128 u times the
+// box's largest coordinate keeps every pair the query would keep.
 void Coupler::find_proximity() {
   const double h = params_.thickness;
   const size_t n = pairs_.size();
@@ -302,6 +322,10 @@ void Coupler::find_proximity() {
       for (int i : t) start.add(x0_[i]);
       start.inflate(h * (1 + 1e-6) + 64 * kUnitRoundoff * xp.lpNorm<Eigen::Infinity>());
       if (!start.overlaps(swept_box(xp, xp))) continue;
+      const double scale = std::max(start.lo.cwiseAbs().maxCoeff(), start.hi.cwiseAbs().maxCoeff());
+      if (plane_distance_lower_bound(xp, x0_[t[0]], x0_[t[1]], x0_[t[2]]) >=
+          h * (1 + 1e-12) + 128 * kUnitRoundoff * scale)
+        continue;
       const ClosestPoint cp = closest_point_on_triangle(xp, x0_[t[0]], x0_[t[1]], x0_[t[2]]);
       if (!(cp.distance < h)) continue;
       Vec3 n;
@@ -356,21 +380,6 @@ void Coupler::repulsion(double dt, CouplingStats& stats) {
   }
 }
 
-namespace {
-
-// Distance from p to the plane of triangle (a, b, c) less a generous rounding allowance: never more than
-// point_triangle_distance_lower_bound(p, a, b, c) (to rounding far below the allowance); -inf for a
-// degenerate triangle.
-double plane_distance_lower_bound(const Vec3& p, const Vec3& a, const Vec3& b, const Vec3& c) {
-  const Vec3 ab = b - a, ac = c - a, ap = p - a;
-  const Vec3 n = ab.cross(ac);
-  const double nn = n.norm();
-  if (!(nn > 0)) return -std::numeric_limits<double>::infinity();
-  const double slack = 256 * kUnitRoundoff * ab.norm() * ac.norm() * ap.norm();
-  return (std::abs(n.dot(ap)) - slack) / (nn * (1 + 64 * kUnitRoundoff));
-}
-
-}  // namespace
 
 // How far the pair's relative motion can close their distance within the window (ccd auto's bound).
 double Coupler::reach_within_window(const Pair& pr, double dt) const {

@@ -176,10 +176,10 @@ void Solver::add_jet(const Jet& jet) {
   jets_.push_back(j);
 }
 
-// Each face the particle was inside of before the step (its other coordinates within the box then): the
-// particle may not end deeper than spacing / 2 from the face, or than it was, whichever is deeper; if it
-// would, it stops there and loses its velocity into the face (inelastic, like the walls' boundary
-// particles at rest). The open top (closed_top false) holds nothing.
+// For a particle inside the box before the step, each face: it may not end closer to the face than
+// spacing / 4, or than it was, whichever is closer; if it would, it stops there and loses its velocity into
+// the face (inelastic, like the walls' boundary particles at rest). The open top (closed_top false) holds
+// nothing.
 void Solver::keep_off_the_walls(std::int64_t i, const Eigen::Vector3d& before) {
   const Container& c = *container_;
   const double inset = 0.25 * params_.spacing;

@@ -67,10 +67,10 @@ struct Params {
   /// p_b = p_i: walls then carry the hydrostatic pressure gradient like the fluid they stand in for.
   bool hydrostatic_walls = true;
   /// The container's faces are also a constraint on positions: a step never carries a particle closer to a
-  /// face than spacing / 2 (the fluid lattice's first layer; the walls' first layer is spacing / 2 outside),
-  /// nor deeper than it already was, and the particle keeps none of its velocity into that face. Without
-  /// it, a lone particle (a spray droplet, a sheet one particle thick) reaches into the wall particles, where
-  /// the density solve throws it out (README.md).
+  /// face than spacing / 4 (halfway to the fluid lattice's first layer, which lies spacing / 2 inside; the
+  /// walls' first layer lies spacing / 2 outside), nor closer than it already was, and the particle keeps
+  /// none of its velocity into that face. Without it, a lone particle (a spray droplet, a sheet one particle
+  /// thick) reaches into the wall particles, where the density solve throws it out (README.md).
   bool hard_walls = true;
   bool reorder = true;  ///< sort the particle arrays by cell in begin_window (cache locality); see ids()
 };

@@ -9,6 +9,7 @@
 # already in $EDIR (rerunning only the selected ones) instead of starting a new table.
 set -uo pipefail
 cd "$(dirname "$0")/.."
+source bench/lib.sh
 bin=build/bin/drench
 edir=${EDIR:-/tmp/energy}
 mode=${1:-full}
@@ -71,7 +72,7 @@ if [ "$mode" != report ]; then
   done < <(matrix)
 fi
 
-EDIR="$edir" CPU="$(lscpu | sed -n 's/^Model name: *//p' | head -1)" NPROC="$(nproc)" python3 - > "$out" <<'PY'
+EDIR="$edir" CPU="$(lscpu | sed -n 's/^Model name: *//p' | head -1)" NPROC="$(nproc)" python3 - <<'PY' | tee_keeping_notes "$out" > /dev/null
 import json, os
 edir = os.environ["EDIR"]
 runs = [l.rstrip("\n").split("\t") for l in open(os.path.join(edir, "runs.tsv")) if l.strip()]

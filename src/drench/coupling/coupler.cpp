@@ -250,11 +250,10 @@ void Coupler::broad_phase(double dt) {
 
 // Each particle's triangles, by ascending index, particles in order. The triangles' boxes are hashed afresh
 // (they all move; a dense grid of cells 1.5 times a triangle's box wide on average, boxes stored in floats
-// in their buckets; coupling/README.md) and each particle that may meet the mesh
-// queries its reserved box, which covers a cell or two; its few triangles are then sorted. Chunks of
-// particles run concurrently and are joined in chunk order: the pairs are those of one serial loop.
-// (Hashing the particles and letting each triangle query them took 1.3-1.5 times as long with this hash at
-// the paper's setting of bench-coupling.)
+// in their buckets; coupling/README.md) and each particle that may meet the mesh queries its reserved box,
+// which covers a cell or two; its few triangles are then sorted. Chunks of particles run concurrently and
+// are joined in chunk order: the pairs are those of one serial loop. (Hashing the particles and letting each
+// triangle query them took 1.3-1.5 times as long with this hash at the paper's setting of bench-coupling.)
 void Coupler::collect_pairs() {
   Aabb all;  // particles outside every triangle's box meet no triangle
   double extent = 0;
@@ -379,7 +378,6 @@ void Coupler::repulsion(double dt, CouplingStats& stats) {
     stats.seconds.friction += since(t0);
   }
 }
-
 
 // How far the pair's relative motion can close their distance within the window (ccd auto's bound).
 double Coupler::reach_within_window(const Pair& pr, double dt) const {

@@ -8,8 +8,8 @@
 #include <cstddef>
 #include <cstdint>
 #include <limits>
-#include <span>
 #include <optional>
+#include <span>
 #include <vector>
 
 #include "solvers/sph/cell_grid.hpp"

@@ -6,7 +6,8 @@
 # energy.speed_bound_ratio_max over the runs goes to bench/results/energy_ensemble.md, beside the p99, the
 # energy excess and the leaks.
 #   bench/energy_ensemble.sh [N]    N runs per case (default 12)
-# EDIR (default /tmp/energy_ensemble) holds the run folders; CASES (a grep -E pattern) selects cases by name.
+# EDIR (default /tmp/energy_ensemble) holds the run folders; CASES (a grep -E pattern) selects cases by name;
+# RUN_TIMEOUT (default 300 s) stops a run that hangs (its exit code, 124 or 137, leaves it out of the table).
 set -uo pipefail
 cd "$(dirname "$0")/.."
 source bench/lib.sh
@@ -14,6 +15,7 @@ bin=build/bin/drench
 n=${1:-12}
 edir=${EDIR:-/tmp/energy_ensemble}
 cases=${CASES:-.}
+run_timeout=${RUN_TIMEOUT:-300}
 out=bench/results/energy_ensemble.md
 mkdir -p bench/results "$edir"
 
@@ -47,7 +49,7 @@ while IFS='|' read -r name scene sets; do
     args=(run "$scene" --out "$dir" --quiet --set "participants.0.emitters.0.center=$(offset "$k" "$center")")
     for s in $sets; do args+=(--set "$s"); done
     t0=$(date +%s.%N)
-    "$bin" "${args[@]}" > "$dir.log" 2>&1
+    timeout -k 10 "$run_timeout" "$bin" "${args[@]}" > "$dir.log" 2>&1
     rc=$?
     t1=$(date +%s.%N)
     printf '%s\t%s\t%s\t%s\n' "$name" "$k" "$rc" "$(python3 -c "print(f'{$t1-$t0:.1f}')")" >> "$edir/runs.tsv"
